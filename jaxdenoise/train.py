@@ -90,6 +90,8 @@ class TrainConfig:
       vertex_iterations: steps of eq. 6 inside the ``"chamfer"`` loss (paper 6.3: 60).
       multiscale_iterations: steps of eq. 10 per level, coarsest first, inside the
         ``"chamfer_multiscale"`` loss (paper 7.4: 80, 20, 20).
+      init_from: a checkpoint or model file whose parameters start a new run (fine-tuning);
+        ignored when the work folder holds a checkpoint to resume.
     """
 
     steps: int = 20_000
@@ -113,6 +115,7 @@ class TrainConfig:
     chamfer_samples: int = chamfer.DEFAULT_SAMPLES
     vertex_iterations: int = vertex_update.DEFAULT_ITERATIONS
     multiscale_iterations: tuple[int, ...] = vertex_update.DEFAULT_MULTISCALE_ITERATIONS
+    init_from: str | None = None
 
     def __post_init__(self):
         if self.loss not in LOSSES:
@@ -655,6 +658,31 @@ def load_checkpoint(path: str | os.PathLike, template: TrainState) -> tuple[Trai
     return state, json.loads(payload["config"])
 
 
+def _with_defaults(saved: dict, defaults: dict) -> dict:
+    """``saved`` with every key it lacks, at any depth, taken from ``defaults``."""
+    out = dict(defaults)
+    for key, value in saved.items():
+        out[key] = _with_defaults(value, defaults[key]) if isinstance(value, dict) and isinstance(
+            defaults.get(key), dict) else value
+    return out
+
+
+def initial_params(path: str | os.PathLike, template: dict) -> dict:
+    """The parameters of a checkpoint or model file, checked against ``template``'s shapes."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"init_from: no file at {path}")
+    payload = serialization.msgpack_restore(path.read_bytes())
+    if not isinstance(payload, dict) or "params" not in payload:
+        raise ValueError(f"init_from: {path} is neither a checkpoint nor a model file")
+    params = serialization.from_state_dict(template, payload["params"])
+    for (where, a), b in zip(jax.tree_util.tree_leaves_with_path(params), jax.tree_util.tree_leaves(template)):
+        if np.shape(a) != np.shape(b):
+            raise ValueError(f"init_from: {path} has {jax.tree_util.keystr(where)} of shape {np.shape(a)}, "
+                             f"the network needs {np.shape(b)}")
+    return jax.tree_util.tree_map(jnp.asarray, params)
+
+
 # --------------------------------------------------------------------------- the loop
 
 
@@ -751,13 +779,16 @@ def train(
     if checkpoint is not None and resume and checkpoint.is_file():
         state, saved = load_checkpoint(checkpoint, state)
         mine = config_to_dict(config)
-        # A key that an older checkpoint lacks had its default value then.
-        defaults = config_to_dict(TrainConfig())
+        # A key that an older checkpoint lacks (at any depth) had its default value then.
+        saved = _with_defaults(saved, config_to_dict(TrainConfig()))
         differ = sorted(k for k in mine if k not in ("steps", "checkpoint_every_s", "log_every", "validation_every")
-                        and saved.get(k, defaults[k]) != mine[k])
+                        and saved[k] != mine[k])
         if differ:
             raise ValueError(f"{checkpoint} was written by a different configuration ({', '.join(differ)} differ)")
         print(f"resuming {checkpoint} at step {state.step}", file=stream, flush=True)
+    elif config.init_from:
+        state.params = initial_params(config.init_from, state.params)
+        print(f"starting from the parameters of {config.init_from}", file=stream, flush=True)
     start_time = time.perf_counter()
     source = ExampleSource(meshes, config)
     pool = ExamplePool(source, config, state.step)

@@ -24,6 +24,7 @@ import jax
 import jax.numpy as jnp
 
 from jaxdenoise import feast as fst
+from jaxdenoise import frame as frames
 from jaxdenoise.graph import Hierarchy, PaddedGraph
 
 N_LEVELS = 3
@@ -45,6 +46,9 @@ class UNetConfig:
         normals of every level, finest first.
       negative_slope: leaky ReLU slope (0.1).
       checkpoint: recompute each convolution's per-edge work in backward (less memory).
+      frame: ``"none"`` (the paper: absolute coordinates) or ``"principal_axes"``: inputs are
+        expressed in the principal-axis frame of the barycentres and the normals rotated back
+        (:mod:`jaxdenoise.frame`), which makes the network rotation-equivariant by construction.
     """
 
     m: int = 9
@@ -56,10 +60,13 @@ class UNetConfig:
     multi_scale: bool = False
     negative_slope: float = 0.1
     checkpoint: bool = True
+    frame: str = "none"
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
             raise ValueError(f"widths needs {N_LEVELS} entries, got {self.widths}")
+        if self.frame not in frames.FRAMES:
+            raise ValueError(f"frame must be one of {frames.FRAMES}, got {self.frame!r}")
         fst._check(self.assignment, self.layout)
 
     def replace(self, **changes) -> "UNetConfig":
@@ -180,6 +187,12 @@ def apply(
         )
 
     act = lambda x: jax.nn.leaky_relu(x, slope)  # noqa: E731
+    if config.frame == "principal_axes":
+        axes = frames.principal_axes(features[:, 3:6], g0.node_mask)
+        features = frames.to_frame(features, axes)
+        back = lambda normals: frames.from_frame(normals, axes)  # noqa: E731
+    else:
+        back = lambda normals: normals  # noqa: E731
     skip0 = act(conv("down0", features, g0))
     skip1 = act(conv("down1", max_pool(skip0, c0, g1), g1))
     x2 = act(conv("bottom0", max_pool(skip1, c1, g2), g2))
@@ -194,7 +207,7 @@ def apply(
     else:
         normals0 = jnp.where(g0.node_mask[rows][:, None], _head(params["head0"], x0[rows], slope), 0.0)
     if not config.multi_scale:
-        return normals0
+        return back(normals0)
     normals1 = jnp.where(g1.node_mask[:, None], _head(params["head1"], x1, slope), 0.0)
     normals2 = jnp.where(g2.node_mask[:, None], _head(params["head2"], x2, slope), 0.0)
-    return normals0, normals1, normals2
+    return back(normals0), back(normals1), back(normals2)

@@ -122,3 +122,35 @@ def test_experiment_runs_end_to_end_on_the_test_config(tmp_path):
     assert set(report["summary"]["by_category"]) and set(report["summary"]["by_level"]) == {"n2"}
     assert (tmp_path / "checkpoint.msgpack").is_file() and (tmp_path / "model.msgpack").is_file()
     assert out["paths"]["plot"].read_text().startswith("<svg")
+
+
+def test_init_from_starts_a_new_run_from_a_checkpoint_and_checks_shapes(ico, tmp_path):
+    config = _tiny_config(steps=2)
+    first = train.train(config, [ico], workdir=tmp_path / "first", stream=io.StringIO())
+    log = io.StringIO()
+    tuned = train.train(config.replace(steps=0, init_from=str(tmp_path / "first" / "checkpoint.msgpack")), [ico],
+                        workdir=tmp_path / "second", stream=log)
+    assert "starting from the parameters" in log.getvalue()
+    for a, b in zip(jax.tree_util.tree_leaves(first.params), jax.tree_util.tree_leaves(tuned.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    wider = config.replace(network=TINY.replace(head_width=48), init_from=str(tmp_path / "first" / "checkpoint.msgpack"))
+    with pytest.raises(ValueError, match="shape"):
+        train.train(wider, [ico], workdir=tmp_path / "third", stream=io.StringIO())
+
+
+def test_a_checkpoint_without_a_newer_nested_option_resumes_with_its_default(ico, tmp_path):
+    from flax import serialization
+
+    config = _tiny_config(steps=2)
+    train.train(config, [ico], workdir=tmp_path, stream=io.StringIO())
+    path = tmp_path / "checkpoint.msgpack"
+    payload = serialization.msgpack_restore(path.read_bytes())
+    saved = json.loads(payload["config"])
+    del saved["network"]["frame"], saved["init_from"]  # as written before these options existed
+    payload["config"] = json.dumps(saved)
+    path.write_bytes(serialization.msgpack_serialize(payload))
+    resumed = train.train(config.replace(steps=3), [ico], workdir=tmp_path, stream=io.StringIO())
+    assert resumed.state.step == 3
+    with pytest.raises(ValueError, match="network"):
+        train.train(config.replace(steps=4, network=TINY.replace(frame="principal_axes")), [ico], workdir=tmp_path,
+                    stream=io.StringIO())

@@ -1,0 +1,194 @@
+"""The shipped model against the issue's quality bar, on the same test cases as the baselines.
+
+    python -m benchmarks.bench_quality [--model PATH] [--draws 3]
+
+``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
+package). Every ``synthetic/test`` original gets ``--draws`` fresh noise draws per level with the
+seeds of ``bench_baselines`` (so the noisy meshes are the very ones the baselines were scored
+on), plus the two real noisy test pairs. For each case: the network's raw normals and the mesh
+after 60 vertex-update iterations, by mean angular error (degrees) and vertex-to-surface
+distance (bounding-box diagonals). The bars, from ``baselines.json``:
+
+- per level, the fresh-noise mean after vertex updating at most 0.85 x the best tuned baseline's;
+- at n2, the mean over joint, part_Lp, screwdriver, nicolo and carter100K at most the mean of
+  the paper's own numbers on them (reference.md);
+- on each real noisy pair, below every baseline.
+
+Writes ``benchmarks/results/quality.json`` (every case, then one ``bar_*`` row per bar with
+``met``) and ``benchmarks/results/quality.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.common import RESULTS, meshes_or_say_why, write_results
+from jaxdenoise import mesh, metrics, pipeline, unet, weights
+from jaxdenoise.datasets import CNRDataset
+
+LEVELS = ("n1", "n2", "n3")
+RATIO = 0.85
+# Paper, CNR synthetic test set, intermediate noise (reference.md, "Numbers to beat").
+PAPER_N2 = {"joint": 1.81, "part_Lp": 2.33, "screwdriver": 3.15, "nicolo": 4.09, "carter100K": 5.63}
+
+
+def load_any(path: Path | None) -> tuple[dict, unet.UNetConfig, str]:
+    """``(params, config, description)`` of a model file, a checkpoint, or the bundled model."""
+    if path is None:
+        bundled = weights.bundled_model()
+        if bundled is None:
+            raise SystemExit("no bundled model in this checkout: pass --model PATH")
+        return (*bundled, "bundled jaxdenoise/weights/model.msgpack")
+    from flax import serialization
+
+    payload = serialization.msgpack_restore(path.read_bytes())
+    if "opt_state" in payload:  # a training checkpoint
+        network = json.loads(payload["config"])["network"]
+        network["widths"] = tuple(network["widths"])
+        return payload["params"], unet.UNetConfig(**network), f"checkpoint {path} at step {payload['step']}"
+    return (*weights.model_from_bytes(path.read_bytes(), str(path)), f"model {path}")
+
+
+def baseline_means() -> tuple[dict, dict]:
+    """``({level: (name, fresh mean)} of the best baseline, {(mesh, baseline): real value})``."""
+    rows = json.loads((RESULTS / "baselines.json").read_text())["rows"]
+    fresh = defaultdict(list)
+    real = {}
+    for r in rows:
+        if r["metric"] != "angular_error" or r["baseline"] == "noisy":
+            continue
+        if r["source"] == "fresh":
+            fresh[(r["level"], r["baseline"])].append(r["value"])
+        else:
+            real[(r["mesh"], r["baseline"])] = r["value"]
+    best = {}
+    for level in LEVELS:
+        means = {b: np.mean(v) for (lv, b), v in fresh.items() if lv == level and len(v) > 0}
+        # sd_filter is scored on one draw only: compare it only where it has every draw.
+        counts = {b: len(v) for (lv, b), v in fresh.items() if lv == level}
+        full = max(counts.values())
+        name = min((b for b in means if counts[b] == full), key=means.get)
+        best[level] = (name, float(means[name]))
+    return best, real
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
+    parser.add_argument("--draws", type=int, default=3)
+    parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
+    args = parser.parse_args(argv)
+    root = meshes_or_say_why()
+    if root is None:
+        return 0
+    params, config, described = load_any(args.model)
+    pipeline.enable_compilation_cache()
+    test = CNRDataset(root / "synthetic", "test")
+    rows = []
+
+    def run(name, noisy, original, index, diagonal, level, draw, source):
+        start = time.perf_counter()
+        prepared = mesh.prepare(noisy)
+        raw = pipeline.predict_normals(prepared, params, config)
+        result = pipeline.denoise(noisy, params, config)
+        seconds = time.perf_counter() - start
+        truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
+        common = {"mesh": name, "faces": len(original.faces), "level": level, "draw": draw, "source": source}
+        values = {
+            "angular_error_noisy": (metrics.mean_angular_error(noisy, original), "deg"),
+            "angular_error_raw_normals": (float(metrics.angular_errors_of_normals(raw, truth).mean()), "deg"),
+            "angular_error": (metrics.mean_angular_error(result, original), "deg"),
+            "vertex_distance": (float(index.query(np.asarray(result.vertices))[0].mean() / diagonal), "bbox_diagonal"),
+            "seconds": (seconds, "s"),
+        }
+        rows.extend({"metric": k, "value": v, "unit": u, **common} for k, (v, u) in values.items())
+        print(f"{name:12s} {level} {draw} noisy {values['angular_error_noisy'][0]:6.2f}  raw "
+              f"{values['angular_error_raw_normals'][0]:6.2f}  after VU {values['angular_error'][0]:6.2f} deg"
+              f"  ({seconds:.1f} s)", flush=True)
+
+    names = args.test_meshes.split(",") if args.test_meshes else sorted(test.originals)
+    for name in names:
+        original = test.load_original(name)
+        index, diagonal = metrics.SurfaceIndex(original), metrics.bounding_box_diagonal(original)
+        for level in LEVELS:
+            for pair in test.fresh_pairs(level, seed=2000 + LEVELS.index(level), draws=args.draws, names=[name]):
+                run(name, pair.noisy, original, index, diagonal, level, pair.draw, "fresh")
+    for pair in test:
+        index, diagonal = metrics.SurfaceIndex(pair.original), metrics.bounding_box_diagonal(pair.original)
+        run(pair.name, pair.noisy, pair.original, index, diagonal, pair.level, "file", "real")
+
+    rows += bars(rows, names)
+    extra = {"model": described, "network": {k: v for k, v in config.__dict__.items()}, "draws": args.draws}
+    path = write_results("quality", rows, extra)
+    (RESULTS / "quality.md").write_text(markdown(rows, described))
+    print(f"wrote {path} and {RESULTS / 'quality.md'}")
+    return 0
+
+
+def bars(rows: list[dict], names: list[str]) -> list[dict]:
+    """One row per bar of the issue, with the model's value, the bar and whether it is met."""
+    best, real = baseline_means()
+    error = defaultdict(list)
+    for r in rows:
+        if r["metric"] == "angular_error":
+            error[(r["source"], r["mesh"], r["level"])].append(r["value"])
+    out = []
+    for level in LEVELS:
+        per_mesh = [np.mean(v) for (s, m, lv), v in error.items() if s == "fresh" and lv == level]
+        if not per_mesh:
+            continue
+        value, (name, baseline) = float(np.mean(per_mesh)), best[level]
+        out.append({"metric": "bar_fresh_vs_best_baseline", "value": value, "unit": "deg", "mesh": "all",
+                    "faces": None, "level": level, "bar": RATIO * baseline, "best_baseline": name,
+                    "best_baseline_value": baseline, "ratio": value / baseline, "met": value <= RATIO * baseline})
+    paper = [m for m in PAPER_N2 if ("fresh", m, "n2") in error]
+    if len(paper) == len(PAPER_N2):
+        value = float(np.mean([np.mean(error[("fresh", m, "n2")]) for m in paper]))
+        bar = float(np.mean(list(PAPER_N2.values())))
+        out.append({"metric": "bar_paper_n2_meshes", "value": value, "unit": "deg", "mesh": ",".join(paper),
+                    "faces": None, "level": "n2", "bar": bar, "met": value <= bar,
+                    "per_mesh": {m: float(np.mean(error[("fresh", m, "n2")])) for m in paper}, "paper": PAPER_N2})
+    for (source, mesh_name, level), values in error.items():
+        if source != "real":
+            continue
+        others = {b: v for (m, b), v in real.items() if m == mesh_name}
+        name = min(others, key=others.get)
+        out.append({"metric": "bar_real_pair_vs_every_baseline", "value": values[0], "unit": "deg",
+                    "mesh": mesh_name, "faces": None, "level": level, "bar": others[name], "best_baseline": name,
+                    "met": values[0] < others[name]})
+    return out
+
+
+def markdown(rows: list[dict], described: str) -> str:
+    table = defaultdict(list)
+    for r in rows:
+        if not r["metric"].startswith("bar_"):
+            table[(r["source"], r["mesh"], r["level"], r["metric"])].append(r["value"])
+    keys = sorted({k[:3] for k in table}, key=lambda k: (k[0] != "fresh", k[2], k[1]))
+    lines = ["# The shipped model on the test set", "", f"Model: {described}. Generated by "
+             "benchmarks/bench_quality.py; the fresh noise is the one `bench_baselines` scored.", "",
+             "## Bars", "", "| bar | level | model | bar | best baseline | met |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["metric"].startswith("bar_"):
+            lines.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
+                         f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
+    lines += ["", "## Per mesh (mean over draws)", "",
+              "| source | mesh | level | noisy | raw normals | after vertex update | vertex distance (1e-3) |",
+              "|---|---|---|---|---|---|---|"]
+    for key in keys:
+        m = lambda metric: np.mean(table[(*key, metric)])  # noqa: E731
+        lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {m('angular_error_noisy'):.2f} | "
+                     f"{m('angular_error_raw_normals'):.2f} | {m('angular_error'):.2f} | "
+                     f"{1e3 * m('vertex_distance'):.3f} |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

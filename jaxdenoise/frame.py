@@ -1,0 +1,53 @@
+"""A canonical frame per (sub)mesh: the principal axes of the face barycentres.
+
+The paper's network sees normals and barycentres in absolute coordinates and learns rotation
+invariance from a fresh random rotation per training step. On this hardware that is where
+training stalls: on one fixed 13k-face example, the network fits the normals to 3.4 degrees in
+500 steps without rotation, but stays at 9.4 degrees (a plain smoothing of the normals) when
+every step is rotated (experiments/checkpoints/README.md). Expressing the inputs in the
+principal-axis frame of the example and rotating the predicted normals back makes the network
+rotation-equivariant by construction, so the random rotations of training no longer have to
+be learnt (:attr:`jaxdenoise.unet.UNetConfig.frame`).
+
+The frame: eigenvectors of the covariance of the barycentres, largest variance first; each
+axis's sign makes the third moment of the coordinates along it non-negative, and the third axis
+is the cross product of the first two, so the frame is a proper rotation. It is unique where the
+three variances differ and the third moments are non-zero; for shapes with symmetric extents
+(a sphere, a cube) it is arbitrary, which the random rotations of training cover.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+FRAMES = ("none", "principal_axes")
+
+
+def principal_axes(points: jnp.ndarray, mask: jnp.ndarray) -> jnp.ndarray:
+    """``[3, 3]`` rotation whose rows are the principal axes of the rows of ``points [n, 3]``
+    where ``mask [n]`` is True; coordinates in the frame are ``points @ axes.T``.
+
+    The frame does not depend on translation; rotating the points by R gives ``axes @ R.T``
+    (up to the degenerate cases of the module docstring). No gradient flows through it.
+    """
+    points = jax.lax.stop_gradient(points)
+    weight = mask.astype(points.dtype)[:, None]
+    count = jnp.maximum(jnp.sum(weight), 1.0)
+    centred = (points - jnp.sum(weight * points, axis=0) / count) * weight
+    covariance = centred.T @ centred / count
+    _, vectors = jnp.linalg.eigh(covariance)  # ascending eigenvalues, vectors in columns
+    axes = vectors[:, ::-1].T
+    third_moment = jnp.sum((centred @ axes.T) ** 3, axis=0)
+    axes = axes * jnp.where(third_moment < 0, -1.0, 1.0)[:, None]
+    return jnp.stack([axes[0], axes[1], jnp.cross(axes[0], axes[1])])
+
+
+def to_frame(features: jnp.ndarray, axes: jnp.ndarray) -> jnp.ndarray:
+    """Normal (columns 0-2) and barycentre (3-5) of ``[n, >=6]`` features in the frame ``axes``."""
+    return jnp.concatenate([features[:, :3] @ axes.T, features[:, 3:6] @ axes.T, features[:, 6:]], axis=1)
+
+
+def from_frame(vectors: jnp.ndarray, axes: jnp.ndarray) -> jnp.ndarray:
+    """``[n, 3]`` vectors given in the frame ``axes`` back in the input's coordinates."""
+    return vectors @ axes
