@@ -21,6 +21,7 @@ Writes ``benchmarks/results/quality.json`` (every case, then one ``bar_*`` row p
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -36,6 +37,7 @@ from jaxdenoise.datasets import CNRDataset
 LEVELS = ("n1", "n2", "n3")
 RATIO = 0.85
 # Paper, CNR synthetic test set, intermediate noise (reference.md, "Numbers to beat").
+BUNDLED = Path(weights.__file__).parent / "weights" / weights.BUNDLED
 PAPER_N2 = {"joint": 1.81, "part_Lp": 2.33, "screwdriver": 3.15, "nicolo": 4.09, "carter100K": 5.63}
 
 
@@ -89,6 +91,7 @@ def main(argv=None) -> int:
     if root is None:
         return 0
     params, config, described = load_any(args.model)
+    digest = hashlib.sha256((args.model or BUNDLED).read_bytes()).hexdigest()
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
     rows = []
@@ -125,7 +128,8 @@ def main(argv=None) -> int:
         run(pair.name, pair.noisy, pair.original, index, diagonal, pair.level, "file", "real")
 
     rows += bars(rows, names)
-    extra = {"model": described, "network": {k: v for k, v in config.__dict__.items()}, "draws": args.draws}
+    extra = {"model": described, "sha256": digest, "network": {k: v for k, v in config.__dict__.items()},
+             "draws": args.draws}
     path = write_results("quality", rows, extra)
     (RESULTS / "quality.md").write_text(markdown(rows, described))
     print(f"wrote {path} and {RESULTS / 'quality.md'}")

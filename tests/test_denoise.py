@@ -35,9 +35,30 @@ def test_returns_a_new_mesh_with_the_same_faces_and_leaves_the_input_alone(param
     np.testing.assert_array_equal(noisy.faces, faces)
 
 
-def test_without_parameters_it_says_none_are_bundled():
+def test_without_parameters_or_bundled_weights_it_says_none_are_bundled(monkeypatch):
+    monkeypatch.setattr(pipeline.weights, "bundled_model", lambda: None)
     with pytest.raises(ValueError, match="no trained weights are bundled"):
         jaxdenoise.denoise(noisy_sphere(1))
+
+
+def test_the_shipped_weights_load_and_denoise_lowers_the_error_of_a_noisy_shape():
+    from jaxdenoise import metrics, noise, procedural, weights
+
+    bundled = weights.bundled_model()
+    if bundled is None:
+        pytest.skip("this checkout ships no weights (jaxdenoise/weights/model.msgpack)")
+    params, config = bundled
+    assert unet_param_count(params) == jaxdenoise.unet.n_params(config)
+    _, clean = procedural.procedural_mesh("cad", n_faces=3000, seed=5)
+    noisy = noise.add_noise(clean, "n2", seed=5)
+    result = jaxdenoise.denoise(noisy)  # the bundled model, by default
+    before, after = metrics.mean_angular_error(noisy, clean), metrics.mean_angular_error(result, clean)
+    # n2 noise is about 20 degrees; a trained model brings it to a few (an untrained one does not).
+    assert after < 0.5 * before, (before, after)
+
+
+def unet_param_count(params) -> int:
+    return sum(int(np.size(a)) for a in jax.tree_util.tree_leaves(params))
 
 
 def test_bad_input_is_refused_before_any_work(params):

@@ -1,0 +1,95 @@
+"""Before/after pictures of the real scans (no ground truth): the input, the shipped model, and
+bilateral normal filtering (the best tuned baseline; its n1 parameters, the mildest level).
+
+    python -m benchmarks.render_scans [--model PATH] [--size 520]
+
+Writes ``benchmarks/results/scans/NAME.png`` (input | jaxdenoise | bilateral, one view each) and
+``benchmarks/results/scans.json``. With no ground truth the pictures are the measure; the rows
+add the roughness (mean angle between the normals of faces sharing an edge, degrees), which
+noise raises and which any smoothing lowers, so read it beside the pictures (sharp edges should
+stay sharp), and the seconds each method took.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.bench_quality import load_any
+from benchmarks.common import RESULTS, meshes_or_say_why, write_results
+from jaxdenoise import baselines, io, mesh, pipeline, render
+
+# A view per scan that shows its relief (elevation, azimuth in degrees).
+VIEWS = {"angel": (0.0, 0.0), "iron": (60.0, 0.0), "rabbit": (10.0, 30.0)}
+
+
+def roughness(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """Mean angle in degrees between the normals of the two faces of every interior edge."""
+    normals, _ = mesh.face_normals_and_areas(np.asarray(vertices, dtype=np.float64), faces)
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    owner = np.tile(np.arange(len(faces)), 3)
+    order = np.lexsort((edges[:, 1], edges[:, 0]))
+    edges, owner = edges[order], owner[order]
+    same = np.all(edges[1:] == edges[:-1], axis=1)
+    a, b = owner[:-1][same], owner[1:][same]
+    cosine = np.clip(np.sum(normals[a] * normals[b], axis=1), -1.0, 1.0)
+    return float(np.degrees(np.arccos(cosine)).mean())
+
+
+def bilateral_parameters() -> dict:
+    tuning = json.loads((RESULTS / "baselines.json").read_text())["tuning"]["results"]
+    return next(t["params"] for t in tuning if t["baseline"] == "bilateral" and t["level"] == "n1")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
+    parser.add_argument("--size", type=int, default=520)
+    args = parser.parse_args(argv)
+    root = meshes_or_say_why()
+    if root is None:
+        return 0
+    params, config, described = load_any(args.model)
+    pipeline.enable_compilation_cache()
+    bilateral = baselines.get("bilateral")
+    chosen = bilateral_parameters()
+    out = RESULTS / "scans"
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for path in sorted((root / "scans").iterdir()):
+        name = path.stem
+        noisy = io.load_mesh(path)
+        faces = np.asarray(noisy.faces)
+        start = time.perf_counter()
+        ours = pipeline.denoise(noisy, params, config)
+        ours_seconds = time.perf_counter() - start
+        start = time.perf_counter()
+        classic = bilateral(noisy, **chosen)
+        classic_seconds = time.perf_counter() - start
+        elevation, azimuth = VIEWS.get(name, (25.0, 35.0))
+        view = render.view_rotation(elevation, azimuth)
+        panels = [render.render(m.vertices, faces, args.size, view) for m in (noisy, ours, classic)]
+        picture = out / f"{name}.png"
+        render.write_png(picture, render.side_by_side(*panels))
+        common = {"mesh": name, "faces": len(faces), "picture": str(picture.relative_to(RESULTS.parent.parent))}
+        for method, m, seconds in (("input", noisy, None), ("jaxdenoise", ours, ours_seconds),
+                                   ("bilateral", classic, classic_seconds)):
+            rows.append({"metric": "roughness", "value": roughness(m.vertices, faces), "unit": "deg",
+                         "method": method, **common})
+            if seconds is not None:
+                rows.append({"metric": "seconds", "value": seconds, "unit": "s", "method": method, **common})
+        print(f"{name}: roughness {rows[-5]['value']:.2f} -> jaxdenoise {rows[-4]['value']:.2f}, bilateral "
+              f"{rows[-2]['value']:.2f} deg; wrote {picture}", flush=True)
+    path = write_results("scans", rows, {"model": described, "bilateral_params": chosen,
+                                         "panels": "input | jaxdenoise | bilateral"})
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

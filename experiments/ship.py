@@ -1,0 +1,114 @@
+"""Makes a training checkpoint the shipped model: ``jaxdenoise/weights/model.msgpack`` and its card.
+
+    python -m experiments.ship runs/shipped/checkpoint.msgpack    # the weights, then the card
+    python -m benchmarks.bench_quality                             # scores the bundled weights
+    python -m experiments.ship --card                              # the card again, with the scores
+
+The card (``jaxdenoise/weights/MODEL_CARD.md``) says what the weights were trained on, how long,
+with which configuration, and the test-set numbers of ``benchmarks/results/quality.json`` when
+that file scored these very weights (it records their SHA-256).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import sys
+from pathlib import Path
+
+from flax import serialization
+
+from jaxdenoise import unet, weights
+
+PACKAGE_WEIGHTS = Path(__file__).resolve().parent.parent / "jaxdenoise" / "weights"
+QUALITY = Path(__file__).resolve().parent.parent / "benchmarks" / "results" / "quality.json"
+
+
+def sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def ship(checkpoint: Path) -> Path:
+    """Writes the checkpoint's parameters and network configuration as the bundled model, and
+    ``provenance.json`` beside it (the training configuration and history summary)."""
+    payload = serialization.msgpack_restore(checkpoint.read_bytes())
+    config = json.loads(payload["config"])
+    network = dict(config["network"])
+    network["widths"] = tuple(network["widths"])
+    history = json.loads(payload["history"])
+    path = weights.save_model(PACKAGE_WEIGHTS / weights.BUNDLED, payload["params"], unet.UNetConfig(**network))
+    validation = [(h["step"], h["validation"]) for h in history if "validation" in h]
+    provenance = {
+        "checkpoint": str(checkpoint),
+        "steps": int(payload["step"]),
+        "training": config,
+        "validation_by_step": validation,
+        "sha256": sha256(path),
+    }
+    (PACKAGE_WEIGHTS / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
+    return path
+
+
+def card() -> str:
+    provenance = json.loads((PACKAGE_WEIGHTS / "provenance.json").read_text())
+    training = provenance["training"]
+    model_sha = sha256(PACKAGE_WEIGHTS / weights.BUNDLED)
+    lines = [
+        "# The shipped model", "",
+        "`model.msgpack`: the parameters and the network configuration of jaxdenoise's default model "
+        "(flax msgpack, no pickle; `jaxdenoise.weights.bundled_model()`).", "",
+        "## Training", "",
+        "- Data: the originals of `synthetic/train` of the CNR-layout meshes (`../shared/meshes`), each with its "
+        "real noisy files (n1-n3) and fresh noise along the normals (half each), levels mixed; held back for "
+        "validation by a seeded draw: 3 meshes (cad, casting, sheep). No test mesh was ever trained on.",
+        f"- Run: `experiments/configs/shipped.py` (Adam {training['learning_rate']}, "
+        f"{training['patch_faces']}-face breadth-first patches, {training['sampled_faces']} sampled faces per step, "
+        "a fresh random rotation per step, the L1 angle loss), started from the parameters of the "
+        "`paper` run's checkpoint at step 4190 (`experiments/checkpoints/cnr_paper/`), then "
+        f"{provenance['steps']} steps on the 2-core CPU.",
+        f"- Network: {json.dumps(training['network'])}. `frame: principal_axes` expresses the inputs in the "
+        "principal-axis frame of each (sub)mesh (`jaxdenoise.frame`), which makes the network "
+        "rotation-equivariant by construction.",
+        "- Validation (mean angle of the raw normals on the held-back meshes, degrees, by step): "
+        + ", ".join(f"{s}: {v:.2f}" for s, v in provenance["validation_by_step"]) + ".",
+        f"- SHA-256 of `model.msgpack`: `{model_sha}`.", "",
+        "## Test-set numbers", "",
+    ]
+    scored = json.loads(QUALITY.read_text()) if QUALITY.is_file() else None
+    if scored is None or scored.get("sha256") != model_sha:
+        lines.append("Not yet measured for these weights: run `python -m benchmarks.bench_quality`, then "
+                     "`python -m experiments.ship --card`.")
+    else:
+        lines += [f"From `benchmarks/results/quality.json` ({scored['date'][:10]}, `{scored['command']}`): "
+                  "mean angular error after 60 vertex-update iterations, degrees; fresh noise is 3 draws per "
+                  "test mesh and level (the draws the baselines were scored on).", "",
+                  "| bar | level | model | bar | best baseline | met |", "|---|---|---|---|---|---|"]
+        for r in scored["rows"]:
+            if r["metric"].startswith("bar_"):
+                lines.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
+                             f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
+        lines += ["", "Per mesh: `benchmarks/results/quality.md`."]
+    lines += ["", "## Limits", "",
+              "Trained on 21 synthetic meshes at three noise levels of Gaussian noise along the normals; "
+              "scans with other noise (holes, outliers, Kinect-style depth noise) are outside what it has "
+              "seen. See the numbers above before relying on it."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("checkpoint", type=Path, nargs="?", help="a training checkpoint to ship")
+    parser.add_argument("--card", action="store_true", help="only rewrite the model card")
+    args = parser.parse_args(argv)
+    if not args.card:
+        if args.checkpoint is None:
+            parser.error("give a checkpoint, or --card")
+        print(f"wrote {ship(args.checkpoint)}")
+    (PACKAGE_WEIGHTS / "MODEL_CARD.md").write_text(card())
+    print(f"wrote {PACKAGE_WEIGHTS / 'MODEL_CARD.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
