@@ -27,19 +27,17 @@ Writes to the work folder (``runs/unregistered`` by default): one sub-folder per
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
-from functools import partial
 from pathlib import Path
 
-import jax
-import numpy as np
 import trimesh
 
 from experiments import evaluation, synthetic
 from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments
-from jaxdenoise import graph, mesh, metrics, pipeline, train, unet, vertex_update, weights
+from jaxdenoise import metrics, pipeline, train, weights
 
 # Method label -> (work sub-folder, loss).
 VARIANTS = {
@@ -60,34 +58,13 @@ def variant_configs(config: train.TrainConfig) -> dict[str, train.TrainConfig]:
     return out
 
 
-@partial(jax.jit, static_argnames="config")
-def _apply(params, features, hierarchy, config):
-    return unet.apply(params, features, hierarchy, config)
-
-
 def denoise(noisy: trimesh.Trimesh, params, config: train.TrainConfig,
             options: pipeline.DenoiseOptions) -> trimesh.Trimesh:
     """The network then the vertex update it was trained with: eq. 6 with ``options.iterations``
-    for a single-scale network, eq. 9-10 with ``config.multiscale_iterations`` for a multi-scale one."""
-    prepared = mesh.prepare(noisy)
-    network = config.network
-    if not network.multi_scale:
-        normals = pipeline.predict_normals(prepared, params, network, options)
-        vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
-                                                 iterations=options.iterations)
-        return prepared.to_trimesh(vertices, np.asarray(noisy.faces))
-    if prepared.n_faces > options.patch_faces:
-        raise NotImplementedError(
-            f"multi-scale inference by patches ({prepared.n_faces} faces > {options.patch_faces})")
-    inputs = pipeline.network_inputs(prepared.vertices, prepared.faces, options)
-    outputs = _apply(params, inputs.features, graph.to_device(inputs.hierarchy), network)
-    counts = [int(g.node_mask.sum()) for g in inputs.hierarchy.graphs]
-    normals = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]
-    clusters = [np.asarray(c)[:n] for c, n in zip(inputs.hierarchy.clusters, counts)]
-    # Rows of the network's outputs follow the Morton order of the faces.
-    vertices = vertex_update.multiscale_update(prepared.vertices, prepared.faces[inputs.order], normals, clusters,
-                                               config.multiscale_iterations)
-    return prepared.to_trimesh(vertices, np.asarray(noisy.faces))
+    for a single-scale network, eq. 9-10 with ``config.multiscale_iterations`` for a multi-scale
+    one (:func:`jaxdenoise.pipeline.denoise`, by patches on large meshes)."""
+    options = dataclasses.replace(options, multiscale_iterations=tuple(config.multiscale_iterations))
+    return pipeline.denoise(noisy, params, config.network, options)
 
 
 def evaluate(cases, models: dict, options: pipeline.DenoiseOptions) -> list[dict]:

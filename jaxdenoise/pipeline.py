@@ -27,6 +27,8 @@ class DenoiseOptions:
 
     Attributes:
       iterations: vertex-update iterations (paper 6.3: 60).
+      multiscale_iterations: for a multi-scale network, the iterations of eq. 10 per level from
+        the coarsest to the finest (paper 7.4: 80, 20, 20); ``iterations`` is then unused.
       patch_faces: meshes above this many faces are processed in overlapping breadth-first
         patches of at most this size (paper 6.2), which bounds memory whatever the mesh size.
       halo_rings: rings of facet-graph neighbours around each patch's core, so that every core
@@ -36,6 +38,7 @@ class DenoiseOptions:
     """
 
     iterations: int = 60
+    multiscale_iterations: tuple[int, ...] = vertex_update.DEFAULT_MULTISCALE_ITERATIONS
     patch_faces: int = 120_000
     halo_rings: int = 8
     graph_kind: str = "extended"
@@ -134,6 +137,66 @@ def predict_normals(
     return normals
 
 
+class MultiScaleNormals(NamedTuple):
+    """What a multi-scale network gives the vertex update of eq. 9-10, for a whole mesh.
+
+    Attributes:
+      normals: ``[normals of the faces [n_face, 3], of the level-1 clusters [n_1, 3], of the
+        level-2 clusters [n_2, 3]]``; faces in the caller's order.
+      clusters: ``[level-1 cluster of each face [n_face], level-2 cluster of each level-1
+        cluster [n_1]]``.
+    """
+
+    normals: list
+    clusters: list
+
+
+def _predict_one_multiscale(params, config, vertices, faces, options: DenoiseOptions) -> MultiScaleNormals:
+    inputs = network_inputs(vertices, faces, options)
+    outputs = _apply(params, inputs.features, graph.to_device(inputs.hierarchy), config)
+    counts = [int(np.asarray(g.node_mask).sum()) for g in inputs.hierarchy.graphs]
+    levels = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]
+    clusters = [np.asarray(c)[:n] for c, n in zip(inputs.hierarchy.clusters, counts)]
+    # Rows of level 0 follow the Morton order of the faces: back to the caller's.
+    face_normals, face_cluster = np.empty_like(levels[0]), np.empty_like(clusters[0])
+    face_normals[inputs.order], face_cluster[inputs.order] = levels[0], clusters[0]
+    return MultiScaleNormals([face_normals, levels[1], levels[2]], [face_cluster, clusters[1]])
+
+
+def predict_multiscale(
+    prepared: mesh.PreparedMesh, params, config: unet.UNetConfig, options: DenoiseOptions | None = None
+) -> MultiScaleNormals:
+    """The normals of every level of a multi-scale network, by patches where the mesh is large.
+
+    With patches, each patch's clusters keep their own numbers, offset past those of the patches
+    before; a cluster cut by the edge of a patch's core keeps only its core faces. The result is
+    one partition of the whole mesh per level, which is all eq. 9-10 need.
+    """
+    if not config.multi_scale:
+        raise ValueError("predict_multiscale needs a network with multi_scale=True")
+    options = DenoiseOptions() if options is None else options
+    if prepared.n_faces <= options.patch_faces:
+        return _predict_one_multiscale(params, config, prepared.vertices, prepared.faces, options)
+    g = facet_graph.facet_graph(prepared.faces, kind=options.graph_kind)
+    face_normals = np.zeros((prepared.n_faces, 3))
+    face_cluster = np.zeros(prepared.n_faces, dtype=np.int64)
+    level1, level2, level1_cluster = [], [], []
+    offset1 = offset2 = 0
+    for patch in patches.make_patches(g, options.patch_faces, options.halo_rings, seed=options.seed):
+        sub_vertices, sub_faces, _ = patches.submesh(prepared.vertices, prepared.faces, patch.face_ids)
+        out = _predict_one_multiscale(params, config, sub_vertices, sub_faces, options)
+        core = patch.core_mask
+        face_normals[patch.face_ids[core]] = out.normals[0][core]
+        face_cluster[patch.face_ids[core]] = out.clusters[0][core] + offset1
+        level1.append(out.normals[1])
+        level2.append(out.normals[2])
+        level1_cluster.append(out.clusters[1] + offset2)
+        offset1 += out.normals[1].shape[0]
+        offset2 += out.normals[2].shape[0]
+    return MultiScaleNormals([face_normals, np.concatenate(level1), np.concatenate(level2)],
+                             [face_cluster, np.concatenate(level1_cluster)])
+
+
 def resolve_model(params=None, config: unet.UNetConfig | None = None):
     """``(params, config)``: the caller's, else the weights bundled with the package."""
     if params is not None:
@@ -174,6 +237,12 @@ def denoise(
     options = DenoiseOptions() if options is None else options
     prepared = mesh.prepare(mesh_in)
     enable_compilation_cache()
-    normals = predict_normals(prepared, params, config, options)
-    vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
+    if config.multi_scale:  # paper 6.5: every level's normals, the coarsest first
+        levels = predict_multiscale(prepared, params, config, options)
+        vertices = vertex_update.multiscale_update(prepared.vertices, prepared.faces, levels.normals,
+                                                   levels.clusters, options.multiscale_iterations)
+    else:
+        normals = predict_normals(prepared, params, config, options)
+        vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
+                                                 iterations=options.iterations)
     return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces))

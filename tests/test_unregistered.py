@@ -110,3 +110,52 @@ def test_chamfer_training_resumes_exactly(training_meshes, tmp_path):
     for a, b in zip(jax.tree_util.tree_leaves(whole.params), jax.tree_util.tree_leaves(resumed.params)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert [h["loss"] for h in whole.history] == [h["loss"] for h in resumed.history]
+
+
+MULTI = train.TrainConfig().network.replace(m=4, widths=(8, 16, 16), head_width=32, multi_scale=True)
+
+
+def _noisy_ellipsoid(subdivisions=3, seed=0):
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions)
+    vertices = np.asarray(sphere.vertices) * np.array([1.5, 1.0, 0.8])
+    rng = np.random.default_rng(seed)
+    return trimesh.Trimesh(vertices + 0.01 * rng.normal(size=vertices.shape), sphere.faces, process=False)
+
+
+def test_multiscale_denoise_is_eq_9_10_on_the_networks_levels():
+    from jaxdenoise import graph, unet, vertex_update
+
+    noisy = _noisy_ellipsoid()
+    params = unet.init_params(jax.random.key(1), MULTI)
+    options = pipeline.DenoiseOptions(multiscale_iterations=(5, 3, 2))
+    result = pipeline.denoise(noisy, params, MULTI, options)
+    # The same thing by hand: the network's three outputs, its clusters, Morton rows throughout.
+    prepared = mesh.prepare(noisy)
+    inputs = pipeline.network_inputs(prepared.vertices, prepared.faces, options)
+    outputs = unet.apply(params, jnp.asarray(inputs.features), graph.to_device(inputs.hierarchy), MULTI)
+    counts = [int(g.node_mask.sum()) for g in inputs.hierarchy.graphs]
+    normals = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]
+    clusters = [np.asarray(c)[:n] for c, n in zip(inputs.hierarchy.clusters, counts)]
+    by_hand = vertex_update.multiscale_update(prepared.vertices, prepared.faces[inputs.order], normals, clusters,
+                                              (5, 3, 2))
+    np.testing.assert_allclose(result.vertices, prepared.to_caller_frame(by_hand), atol=1e-5)
+    assert not np.allclose(result.vertices, noisy.vertices)
+
+
+def test_multiscale_prediction_by_patches_partitions_the_whole_mesh():
+    from jaxdenoise import unet
+
+    noisy = _noisy_ellipsoid()
+    prepared = mesh.prepare(noisy)
+    params = unet.init_params(jax.random.key(1), MULTI)
+    whole = pipeline.predict_multiscale(prepared, params, MULTI, pipeline.DenoiseOptions())
+    split = pipeline.predict_multiscale(prepared, params, MULTI, pipeline.DenoiseOptions(patch_faces=500, halo_rings=2))
+    n1, n2 = split.normals[1].shape[0], split.normals[2].shape[0]
+    assert split.normals[0].shape == (prepared.n_faces, 3) and n1 > whole.normals[1].shape[0]  # several patches
+    np.testing.assert_allclose(np.linalg.norm(split.normals[0], axis=1), 1.0, atol=1e-5)
+    assert split.clusters[0].min() >= 0 and split.clusters[0].max() < n1
+    assert split.clusters[1].shape == (n1,) and split.clusters[1].max() < n2
+    result = pipeline.denoise(noisy, params, MULTI, pipeline.DenoiseOptions(patch_faces=500, halo_rings=2))
+    assert np.isfinite(result.vertices).all() and result.vertices.shape == noisy.vertices.shape
