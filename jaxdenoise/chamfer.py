@@ -27,7 +27,7 @@ from typing import Sequence
 import jax
 import jax.numpy as jnp
 
-from jaxdenoise import vertex_update
+from jaxdenoise import implicit_update, vertex_update
 
 DEFAULT_SAMPLES = 500
 DEFAULT_CHUNK = 512
@@ -185,6 +185,8 @@ def unregistered_loss(
     remat: bool = True,
     chunk_size: int | None = DEFAULT_CHUNK,
     eps: float = DEFAULT_EPS,
+    solver: str = "scan",
+    strength: float = implicit_update.DEFAULT_STRENGTH,
 ) -> jnp.ndarray:
     """Chamfer loss of the mesh that vertex updating (eq. 6) builds from predicted ``normals``.
 
@@ -199,8 +201,16 @@ def unregistered_loss(
       target_points, target_mask: ``[m, 3]`` ground-truth vertices and ``[m]`` bool; they need not
         correspond to ``vertices`` in number or order.
       key, n_samples, chunk_size, eps: as in :func:`chamfer_terms`.
+      solver: ``"scan"`` (``iterations`` steps of eq. 6, the paper) or ``"implicit"`` (the
+        proximal solve of :mod:`jaxdenoise.implicit_update` with ``strength``, differentiated
+        implicitly; ``iterations`` and ``remat`` are then unused).
     """
-    denoised = vertex_update.update_vertices_padded(vertices, faces, normals, face_mask, iterations, remat)
+    if solver == "implicit":
+        denoised = implicit_update.implicit_update_padded(vertices, faces, normals, face_mask, strength)
+    elif solver == "scan":
+        denoised = vertex_update.update_vertices_padded(vertices, faces, normals, face_mask, iterations, remat)
+    else:
+        raise ValueError(f"solver must be 'scan' or 'implicit', got {solver!r}")
     return _loss_of_denoised(denoised, faces, face_mask, target_points, target_mask, key, n_samples, chunk_size, eps)
 
 

@@ -45,7 +45,7 @@ import optax
 import trimesh
 from flax import serialization
 
-from jaxdenoise import chamfer, graph, mesh, metrics, noise, patches, unet, vertex_update
+from jaxdenoise import chamfer, graph, implicit_update, mesh, metrics, noise, patches, unet, vertex_update
 from jaxdenoise.facet_graph import facet_graph
 from jaxdenoise.pipeline import DenoiseOptions, network_inputs
 
@@ -90,6 +90,9 @@ class TrainConfig:
       vertex_iterations: steps of eq. 6 inside the ``"chamfer"`` loss (paper 6.3: 60).
       multiscale_iterations: steps of eq. 10 per level, coarsest first, inside the
         ``"chamfer_multiscale"`` loss (paper 7.4: 80, 20, 20).
+      vertex_solver: the vertex update inside the ``"chamfer"`` loss: ``"scan"`` (eq. 6 unrolled,
+        the paper) or ``"implicit"`` (:mod:`jaxdenoise.implicit_update`, differentiated implicitly).
+      implicit_strength: the proximal weight of the implicit solve.
       init_from: a checkpoint or model file whose parameters start a new run (fine-tuning);
         ignored when the work folder holds a checkpoint to resume.
     """
@@ -116,8 +119,14 @@ class TrainConfig:
     vertex_iterations: int = vertex_update.DEFAULT_ITERATIONS
     multiscale_iterations: tuple[int, ...] = vertex_update.DEFAULT_MULTISCALE_ITERATIONS
     init_from: str | None = None
+    vertex_solver: str = "scan"
+    implicit_strength: float = implicit_update.DEFAULT_STRENGTH
 
     def __post_init__(self):
+        if self.vertex_solver not in ("scan", "implicit"):
+            raise ValueError(f"vertex_solver must be 'scan' or 'implicit', got {self.vertex_solver!r}")
+        if self.vertex_solver == "implicit" and self.loss != "chamfer":
+            raise ValueError("vertex_solver='implicit' is implemented for loss='chamfer' only")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; expected one of {', '.join(LOSSES)}")
         if self.loss == "chamfer_multiscale" and not self.network.multi_scale:
@@ -436,7 +445,8 @@ def loss_fn(params, features, hierarchy, rotation, rows, targets, weights, netwo
 
 
 def chamfer_loss_fn(params, features, hierarchy, rotation, data: Unregistered, seed, network: unet.UNetConfig,
-                    loss: str, samples: int, iterations: int, multiscale_iterations: tuple[int, ...]):
+                    loss: str, samples: int, iterations: int, multiscale_iterations: tuple[int, ...],
+                    solver: str = "scan", strength: float = implicit_update.DEFAULT_STRENGTH):
     """The Chamfer distance (eq. 7-8, units of the bounding-box diagonal) between the mesh that the
     vertex update builds from the network's normals and the clean points, all rotated by ``rotation``.
 
@@ -456,13 +466,14 @@ def chamfer_loss_fn(params, features, hierarchy, rotation, data: Unregistered, s
             iterations=multiscale_iterations, **common)
     normals = predicted[0] if network.multi_scale else predicted
     return chamfer.unregistered_loss(normals, vertices, data.faces, data.face_mask, points, data.target_mask,
-                                     iterations=iterations, **common)
+                                     iterations=iterations, solver=solver, strength=strength, **common)
 
 
 def _chamfer_options(config: TrainConfig) -> dict:
     """The static arguments of :func:`chamfer_loss_fn` that ``config`` decides."""
     return dict(network=config.network, loss=config.loss, samples=config.chamfer_samples,
-                iterations=config.vertex_iterations, multiscale_iterations=tuple(config.multiscale_iterations))
+                iterations=config.vertex_iterations, multiscale_iterations=tuple(config.multiscale_iterations),
+                solver=config.vertex_solver, strength=config.implicit_strength)
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
@@ -533,7 +544,8 @@ def _device(data: Unregistered) -> Unregistered:
     return Unregistered(*(jnp.asarray(a) for a in data))
 
 
-@partial(jax.jit, static_argnames=("network", "loss", "samples", "iterations", "multiscale_iterations"))
+@partial(jax.jit, static_argnames=("network", "loss", "samples", "iterations", "multiscale_iterations", "solver",
+                                   "strength"))
 def _chamfer_eval(params, features, hierarchy, data, **options):
     return chamfer_loss_fn(params, features, hierarchy, jnp.eye(3, dtype=features.dtype), data, None, **options)
 

@@ -174,3 +174,58 @@ def test_multiscale_loss_reduces_to_single_scale_and_reaches_coarse_normals():
     grads = jax.jit(jax.grad(loss))(per_level)
     for level, g in enumerate(grads):
         assert np.isfinite(np.asarray(g)).all() and float(jnp.abs(g).max()) > 0, level
+
+
+def _noisy_sphere_with_clean_normals(sigma=0.02, seed=0):
+    import trimesh
+
+    from jaxdenoise import mesh, vertex_update
+
+    sphere = trimesh.creation.icosphere(2)
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    rng = np.random.default_rng(seed)
+    noisy = vertices + sigma * rng.normal(size=vertices.shape)
+    padded_vertices, padded_faces, face_mask = vertex_update.pad_mesh(noisy, faces)
+    normals = np.zeros((padded_faces.shape[0], 3))
+    normals[: len(faces)] = mesh.face_normals_and_areas(vertices, faces)[0]
+    return (jnp.asarray(padded_vertices), jnp.asarray(padded_faces), jnp.asarray(normals),
+            jnp.asarray(face_mask), len(vertices), rng)
+
+
+def test_implicit_solve_flattens_the_noise_like_the_scan_and_leaves_padding_alone():
+    from jaxdenoise import implicit_update, vertex_update
+
+    vertices, faces, normals, face_mask, n, _ = _noisy_sphere_with_clean_normals()
+    implicit = np.asarray(implicit_update.implicit_update_padded(vertices, faces, normals, face_mask))
+    scan = np.asarray(vertex_update.update_vertices_padded(vertices, faces, normals, face_mask, 60))
+    spread = lambda x: np.linalg.norm(x[:n], axis=1).std()  # noqa: E731 (0 on the clean sphere)
+    assert spread(implicit) < 0.2 * spread(np.asarray(vertices)), (spread(implicit), spread(np.asarray(vertices)))
+    assert abs(spread(implicit) - spread(scan)) < 0.5 * spread(scan)
+    np.testing.assert_array_equal(implicit[n:], np.asarray(vertices)[n:])
+    # The solve lowers the energy of eq. 5 (it trades it against staying near the input).
+    assert float(implicit_update.energy(jnp.asarray(implicit), faces, normals)) < float(
+        implicit_update.energy(vertices, faces, normals))
+
+
+def test_implicit_solve_gradient_matches_finite_differences_in_float64():
+    from jaxdenoise import implicit_update
+
+    with jax.enable_x64(True):
+        vertices, faces, normals, face_mask, n, rng = _noisy_sphere_with_clean_normals()
+        vertices, normals = vertices.astype(jnp.float64), normals.astype(jnp.float64)
+        weights = jnp.asarray(rng.normal(size=vertices.shape))
+
+        def loss(nrm, x0):
+            x = implicit_update.implicit_update_padded(x0, faces, nrm, face_mask, maxiter=1000, tol=1e-12)
+            return jnp.sum(weights * x)
+
+        g_normals, g_vertices = jax.grad(loss, argnums=(0, 1))(normals, vertices)
+        for grad, arg in ((g_normals, 0), (g_vertices, 1)):
+            direction = jnp.asarray(rng.normal(size=grad.shape))
+            step = 1e-5
+            plus = [normals, vertices]
+            minus = [normals, vertices]
+            plus[arg] = plus[arg] + step * direction
+            minus[arg] = minus[arg] - step * direction
+            numeric = (loss(*plus) - loss(*minus)) / (2 * step)
+            np.testing.assert_allclose(float(jnp.sum(grad * direction)), float(numeric), rtol=1e-6)
