@@ -12,8 +12,14 @@ subprocess, so that ``ru_maxrss`` is its own peak:
 
 * ``remat``: the vertex-update steps are recomputed in the backward pass (``jax.checkpoint``);
 * ``no_remat``: every step's intermediates are stored;
+* ``implicit``: the vertex update replaced by the proximal solve of eq. 5, differentiated
+  implicitly with jaxopt (:mod:`jaxdenoise.implicit_update`): no per-iteration storage;
 * ``network_only``: the same network gradient under a plain loss on the normals, the reference
   for what the vertex update and the Chamfer loss add.
+
+Each variant also reports ``update_error_clean_normals``: the mean distance (bounding-box
+diagonals) from the updated vertices to the clean ones when the update is given the clean
+normals, i.e. how well that vertex update itself restores the mesh.
 
 The issue's bar: a training step on a 20k-face patch fits in 8 GB.
 """
@@ -26,7 +32,7 @@ import sys
 import time
 
 MESH = "synthetic/train/original/rockerarm.obj"
-VARIANTS = ("remat", "no_remat", "network_only")
+VARIANTS = ("remat", "no_remat", "implicit", "network_only")
 REPEATS = 3
 
 
@@ -37,7 +43,7 @@ def child(variant: str) -> dict:
     import trimesh
 
     from benchmarks.common import median_seconds, meshes_dir, peak_rss_gib
-    from jaxdenoise import chamfer, graph, mesh, noise, pipeline, unet, vertex_update
+    from jaxdenoise import chamfer, graph, implicit_update, mesh, noise, pipeline, unet, vertex_update
 
     prepared = mesh.prepare(trimesh.load(meshes_dir() / MESH, process=False, force="mesh"))
     clean, faces = prepared.vertices, prepared.faces
@@ -60,7 +66,17 @@ def child(variant: str) -> dict:
         normals = unet.apply(params, features, hierarchy, config)
         if variant == "network_only":
             return -jnp.sum(normals * clean_normals) / clean.shape[0]
+        if variant == "implicit":
+            return chamfer.unregistered_loss(normals, *mesh_args, key=key, solver="implicit")
         return chamfer.unregistered_loss(normals, *mesh_args, key=key, iterations=60, remat=variant == "remat")
+
+    if variant == "implicit":
+        updated = implicit_update.implicit_update_padded(mesh_args[0], mesh_args[1], clean_normals, mesh_args[2])
+    else:
+        updated = vertex_update.update_vertices_padded(mesh_args[0], mesh_args[1], clean_normals, mesh_args[2], 60)
+    n_real = clean.shape[0]
+    # The noisy and clean vertices share their numbering (the mesh was noised in place).
+    update_error = float(np.linalg.norm(np.asarray(updated)[:n_real] - clean, axis=1).mean())
 
     step = jax.jit(jax.value_and_grad(loss))
     key = jax.random.PRNGKey(1)
@@ -73,7 +89,9 @@ def child(variant: str) -> dict:
     finite = all(bool(jnp.isfinite(g).all()) for g in jax.tree_util.tree_leaves(grads))
     return {"variant": variant, "faces": int(faces.shape[0]), "vertices": int(clean.shape[0]), "face_pad": n_face_pad,
             "loss": float(value), "finite_grads": finite, "first_call_s": first, "step_s": warm, "step_min_s": min(times),
-            "peak_rss_gib": peak_rss_gib(), "peak_rss_before_step_gib": rss_before}
+            "peak_rss_gib": peak_rss_gib(), "peak_rss_before_step_gib": rss_before,
+            "update_error_clean_normals": update_error,
+            "noisy_error": float(np.linalg.norm(noisy - clean, axis=1).mean())}
 
 
 def main() -> int:
@@ -91,11 +109,13 @@ def main() -> int:
                               capture_output=True, text=True, check=True)
         out = json.loads(done.stdout.strip().splitlines()[-1])
         print(out, flush=True)
-        common = {"mesh": MESH, "faces": out["faces"], "method": variant, "iterations": 60,
+        common = {"mesh": MESH, "faces": out["faces"], "method": variant,
+                  "iterations": "cg (implicit)" if variant == "implicit" else 60,
                   "samples_per_side": 500, "vertices": out["vertices"]}
         for metric, unit in (("step_s", "s"), ("step_min_s", "s"), ("first_call_s", "s"),
-                             ("peak_rss_gib", "GiB"), ("peak_rss_before_step_gib", "GiB"), ("loss", "diagonal")):
-            rows.append({"metric": metric, "value": round(out[metric], 4), "unit": unit, **common,
+                             ("peak_rss_gib", "GiB"), ("peak_rss_before_step_gib", "GiB"), ("loss", "diagonal"),
+                             ("update_error_clean_normals", "diagonal"), ("noisy_error", "diagonal")):
+            rows.append({"metric": metric, "value": out[metric], "unit": unit, **common,
                          "finite_grads": out["finite_grads"]})
     path = write_results("unregistered_step", rows, {"note": "each variant in a fresh subprocess; peak RSS is the "
                                                      "whole process (JAX runtime, mesh, compile included)"})
