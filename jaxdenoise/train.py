@@ -61,6 +61,8 @@ class TrainConfig:
     Attributes:
       steps: optimiser steps in all (reference: 20,000).
       learning_rate: Adam's step size (paper: 1e-3).
+      schedule: ``"constant"`` (the paper) or ``"cosine"``: decays from ``learning_rate`` to
+        ``learning_rate * final_learning_rate_fraction`` over ``steps``.
       patch_faces: meshes above this many faces give a breadth-first patch of this size per
         example (reference: 20,000).
       sampled_faces: faces whose angle enters the loss each step (reference: 4,000, paper 10k).
@@ -99,6 +101,8 @@ class TrainConfig:
 
     steps: int = 20_000
     learning_rate: float = 1e-3
+    schedule: str = "constant"
+    final_learning_rate_fraction: float = 0.01
     patch_faces: int = 20_000
     sampled_faces: int = 4_000
     levels: tuple[str, ...] = ("n1", "n2", "n3")
@@ -123,6 +127,8 @@ class TrainConfig:
     implicit_strength: float = implicit_update.DEFAULT_STRENGTH
 
     def __post_init__(self):
+        if self.schedule not in ("constant", "cosine"):
+            raise ValueError(f"schedule must be 'constant' or 'cosine', got {self.schedule!r}")
         if self.vertex_solver not in ("scan", "implicit"):
             raise ValueError(f"vertex_solver must be 'scan' or 'implicit', got {self.vertex_solver!r}")
         if self.vertex_solver == "implicit" and self.loss != "chamfer":
@@ -477,7 +483,9 @@ def _chamfer_options(config: TrainConfig) -> dict:
 
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
-    return optax.adam(config.learning_rate)
+    """Adam at ``config.learning_rate``, constant or decayed (``config.schedule``); the step count
+    of the schedule lives in the optimiser state, so a resumed run continues it exactly."""
+    return _optimizer_of_key(_schedule_key(config))
 
 
 def train_step_for(config: TrainConfig) -> Callable:
@@ -485,18 +493,30 @@ def train_step_for(config: TrainConfig) -> Callable:
     same ones, so that runs in one process (a resumed run, the tests) reuse its compiled programs.
     Its arguments after ``(params, opt_state)`` are those of :func:`step_arguments`."""
     if config.unregistered:
-        return _cached_chamfer_step(config.learning_rate, **_chamfer_options(config))
-    return _cached_step(config.learning_rate, config.network)
+        return _cached_chamfer_step(_schedule_key(config), **_chamfer_options(config))
+    return _cached_step(_schedule_key(config), config.network)
+
+
+def _schedule_key(config: TrainConfig) -> tuple:
+    return (config.learning_rate, config.schedule, config.steps if config.schedule != "constant" else None,
+            config.final_learning_rate_fraction)
+
+
+def _optimizer_of_key(key: tuple) -> optax.GradientTransformation:
+    learning_rate, schedule, steps, fraction = key
+    if schedule == "constant":
+        return optax.adam(learning_rate)
+    return optax.adam(optax.cosine_decay_schedule(learning_rate, steps, alpha=fraction))
 
 
 @functools.lru_cache(maxsize=8)
-def _cached_chamfer_step(learning_rate: float, **options) -> Callable:
-    return make_chamfer_train_step(optax.adam(learning_rate), **options)
+def _cached_chamfer_step(schedule: tuple, **options) -> Callable:
+    return make_chamfer_train_step(_optimizer_of_key(schedule), **options)
 
 
 @functools.lru_cache(maxsize=8)
-def _cached_step(learning_rate: float, network: unet.UNetConfig) -> Callable:
-    return make_train_step(optax.adam(learning_rate), network)
+def _cached_step(schedule: tuple, network: unet.UNetConfig) -> Callable:
+    return make_train_step(_optimizer_of_key(schedule), network)
 
 
 def make_train_step(optimizer: optax.GradientTransformation, network: unet.UNetConfig) -> Callable:

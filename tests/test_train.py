@@ -154,3 +154,22 @@ def test_a_checkpoint_without_a_newer_nested_option_resumes_with_its_default(ico
     with pytest.raises(ValueError, match="network"):
         train.train(config.replace(steps=4, network=TINY.replace(frame="principal_axes")), [ico], workdir=tmp_path,
                     stream=io.StringIO())
+
+
+def test_cosine_schedule_decays_to_its_floor_and_counts_in_the_optimiser_state():
+    config = _tiny_config(steps=4, schedule="cosine", final_learning_rate_fraction=0.1)
+    optimizer = train.make_optimizer(config)
+    params = {"w": jnp.zeros(3)}
+    state = optimizer.init(params)
+    sizes = []
+    for _ in range(5):
+        updates, state = optimizer.update({"w": jnp.ones(3)}, state, params)
+        sizes.append(float(jnp.abs(updates["w"][0])))
+    # Adam's first steps have unit-size normalised updates: the size is the learning rate.
+    np.testing.assert_allclose(sizes[0], config.learning_rate, rtol=1e-3)
+    np.testing.assert_allclose(sizes[-1], 0.1 * config.learning_rate, rtol=1e-3)
+    # The schedule's step count is part of the optimiser state that checkpoints keep.
+    counts = [leaf for leaf in jax.tree_util.tree_leaves(state) if np.ndim(leaf) == 0]
+    assert counts and all(int(c) == 5 for c in counts)
+    with pytest.raises(ValueError, match="schedule must be"):
+        _tiny_config(schedule="linear")
