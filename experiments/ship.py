@@ -64,9 +64,11 @@ def card() -> str:
         "validation by a seeded draw: 3 meshes (cad, casting, sheep). No test mesh was ever trained on.",
         f"- Run: `experiments/configs/shipped.py` (Adam {training['learning_rate']}, "
         f"{training['patch_faces']}-face breadth-first patches, {training['sampled_faces']} sampled faces per step, "
-        "a fresh random rotation per step, the L1 angle loss), started from the parameters of the "
-        "`paper` run's checkpoint at step 4190 (`experiments/checkpoints/cnr_paper/`), then "
-        f"{provenance['steps']} steps on the 2-core CPU.",
+        "a fresh random rotation per step, the L1 angle loss), in three stages on the 2-core CPU: 4,190 steps "
+        "of the `paper` run (absolute coordinates, constant 1e-3; `experiments/checkpoints/cnr_paper/`), "
+        "850 steps in the principal-axis frame at a constant 1e-3 (`experiments/checkpoints/shipped/stage1.msgpack`), "
+        f"then {provenance['steps']} steps in the frame with the learning rate decayed "
+        f"({training['schedule']}, to {training['final_learning_rate_fraction']} of it).",
         f"- Network: {json.dumps(training['network'])}. `frame: principal_axes` expresses the inputs in the "
         "principal-axis frame of each (sub)mesh (`jaxdenoise.frame`), which makes the network "
         "rotation-equivariant by construction.",
