@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS, meshes_or_say_why, write_results
-from jaxdenoise import mesh, metrics, pipeline, unet, weights
+from jaxdenoise import baselines, mesh, metrics, pipeline, unet, weights
 from jaxdenoise.datasets import CNRDataset
 
 LEVELS = ("n1", "n2", "n3")
@@ -58,26 +58,33 @@ def load_any(path: Path | None) -> tuple[dict, unet.UNetConfig, str]:
     return (*weights.model_from_bytes(path.read_bytes(), str(path)), f"model {path}")
 
 
-def baseline_means() -> tuple[dict, dict]:
-    """``({level: (name, fresh mean)} of the best baseline, {(mesh, baseline): real value})``."""
+def baseline_means(names: list[str]) -> tuple[dict, dict]:
+    """``({level: (name, fresh mean over the meshes ``names``)} of the best baseline,
+    {(mesh, baseline): real value})``. Means are over meshes of per-mesh means over draws, as
+    for the model."""
     rows = json.loads((RESULTS / "baselines.json").read_text())["rows"]
     fresh = defaultdict(list)
     real = {}
     for r in rows:
         if r["metric"] != "angular_error" or r["baseline"] == "noisy":
             continue
-        if r["source"] == "fresh":
-            fresh[(r["level"], r["baseline"])].append(r["value"])
+        if r["source"] == "fresh" and r["mesh"] in names:
+            fresh[(r["level"], r["baseline"], r["mesh"])].append(r["value"])
         else:
             real[(r["mesh"], r["baseline"])] = r["value"]
     best = {}
     for level in LEVELS:
-        means = {b: np.mean(v) for (lv, b), v in fresh.items() if lv == level and len(v) > 0}
-        # sd_filter is scored on one draw only: compare it only where it has every draw.
-        counts = {b: len(v) for (lv, b), v in fresh.items() if lv == level}
+        per_mesh = defaultdict(list)
+        counts = defaultdict(int)
+        for (lv, b, _), values in fresh.items():
+            if lv == level:
+                per_mesh[b].append(np.mean(values))
+                counts[b] += len(values)
+        # sd_filter is scored on one draw only: compare only baselines scored on every draw.
         full = max(counts.values())
-        name = min((b for b in means if counts[b] == full), key=means.get)
-        best[level] = (name, float(means[name]))
+        means = {b: float(np.mean(v)) for b, v in per_mesh.items() if counts[b] == full and len(v) == len(names)}
+        name = min(means, key=means.get)
+        best[level] = (name, means[name])
     return best, real
 
 
@@ -94,6 +101,9 @@ def main(argv=None) -> int:
     digest = hashlib.sha256((args.model or BUNDLED).read_bytes()).hexdigest()
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
+    bilateral = baselines.get("bilateral")
+    bilateral_params = {t["level"]: t["params"] for t in json.loads((RESULTS / "baselines.json").read_text())[
+        "tuning"]["results"] if t["baseline"] == "bilateral"}
     rows = []
 
     def run(name, noisy, original, index, diagonal, level, draw, source):
@@ -103,6 +113,9 @@ def main(argv=None) -> int:
         result = pipeline.denoise(noisy, params, config)
         seconds = time.perf_counter() - start
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
+        # Where the errors lie: the share of faces off by more than 10 degrees, ours and bilateral's.
+        ours = metrics.angular_errors(result, original)
+        classic = metrics.angular_errors(bilateral(noisy, **bilateral_params[level]), original)
         common = {"mesh": name, "faces": len(original.faces), "level": level, "draw": draw, "source": source}
         values = {
             "angular_error_noisy": (metrics.mean_angular_error(noisy, original), "deg"),
@@ -110,6 +123,10 @@ def main(argv=None) -> int:
             "angular_error": (metrics.mean_angular_error(result, original), "deg"),
             "vertex_distance": (float(index.query(np.asarray(result.vertices))[0].mean() / diagonal), "bbox_diagonal"),
             "seconds": (seconds, "s"),
+            "median_angular_error": (float(np.median(ours)), "deg"),
+            "faces_above_10deg": (float(np.mean(ours > 10.0)), "fraction"),
+            "bilateral_median_angular_error": (float(np.median(classic)), "deg"),
+            "bilateral_faces_above_10deg": (float(np.mean(classic > 10.0)), "fraction"),
         }
         rows.extend({"metric": k, "value": v, "unit": u, **common} for k, (v, u) in values.items())
         print(f"{name:12s} {level} {draw} noisy {values['angular_error_noisy'][0]:6.2f}  raw "
@@ -138,7 +155,7 @@ def main(argv=None) -> int:
 
 def bars(rows: list[dict], names: list[str]) -> list[dict]:
     """One row per bar of the issue, with the model's value, the bar and whether it is met."""
-    best, real = baseline_means()
+    best, real = baseline_means(names)
     error = defaultdict(list)
     for r in rows:
         if r["metric"] == "angular_error":
@@ -184,13 +201,18 @@ def markdown(rows: list[dict], described: str) -> str:
             lines.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
                          f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
     lines += ["", "## Per mesh (mean over draws)", "",
-              "| source | mesh | level | noisy | raw normals | after vertex update | vertex distance (1e-3) |",
-              "|---|---|---|---|---|---|---|"]
+              "Median and share of faces above 10 degrees: ours / bilateral (at its tuned parameters) on the "
+              "same noisy mesh.", "",
+              "| source | mesh | level | noisy | raw normals | after vertex update | vertex distance (1e-3) "
+              "| median | faces > 10 deg |",
+              "|---|---|---|---|---|---|---|---|---|"]
     for key in keys:
         m = lambda metric: np.mean(table[(*key, metric)])  # noqa: E731
         lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {m('angular_error_noisy'):.2f} | "
                      f"{m('angular_error_raw_normals'):.2f} | {m('angular_error'):.2f} | "
-                     f"{1e3 * m('vertex_distance'):.3f} |")
+                     f"{1e3 * m('vertex_distance'):.3f} | {m('median_angular_error'):.2f} / "
+                     f"{m('bilateral_median_angular_error'):.2f} | {100 * m('faces_above_10deg'):.1f}% / "
+                     f"{100 * m('bilateral_faces_above_10deg'):.1f}% |")
     return "\n".join(lines) + "\n"
 
 
