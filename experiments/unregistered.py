@@ -49,12 +49,15 @@ NOISY = evaluation.NOISY
 DISTANCE_SCALE = 1e3  # vertex distances are reported in thousandths of the diagonal
 
 
-def variant_configs(config: train.TrainConfig) -> dict[str, train.TrainConfig]:
-    """``{method label: training run}``: ``config`` with each loss (and multi-scale heads where needed)."""
+def variant_configs(config: train.TrainConfig, vertex_solver: str = "scan") -> dict[str, train.TrainConfig]:
+    """``{method label: training run}``: ``config`` with each loss (and multi-scale heads where
+    needed); ``vertex_solver="implicit"`` trains the single-scale Chamfer variant through the
+    implicit solve of :mod:`jaxdenoise.implicit_update` instead of the unrolled scan."""
     out = {}
     for label, (_, loss) in VARIANTS.items():
         network = config.network.replace(multi_scale=loss == "chamfer_multiscale")
-        out[label] = config.replace(loss=loss, network=network)
+        solver = vertex_solver if loss == "chamfer" else "scan"
+        out[label] = config.replace(loss=loss, network=network, vertex_solver=solver)
     return out
 
 
@@ -106,9 +109,9 @@ def report(rows: list[dict]) -> tuple[dict, str, str]:
     return summaries, markdown, svg
 
 
-def train_and_evaluate(config: ExperimentConfig, workdir: str | Path) -> dict:
+def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_solver: str = "scan") -> dict:
     """Trains the three networks (resuming checkpoints in ``workdir``), evaluates them on the same
-    test cases, writes the report; returns its summary."""
+    test cases, writes the report; returns its summary. ``vertex_solver``: see :func:`variant_configs`."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     pipeline.enable_compilation_cache()
@@ -118,14 +121,15 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path) -> dict:
     print(f"training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
           f"testing on {len(test)} meshes", flush=True)
     models, runs = {}, {}
-    for label, run_config in variant_configs(config.train).items():
-        folder = workdir / VARIANTS[label][0]
+    for label, run_config in variant_configs(config.train, vertex_solver).items():
+        folder = workdir / (VARIANTS[label][0] + ("_implicit" if run_config.vertex_solver == "implicit" else ""))
         print(f"--- {label} (loss {run_config.loss})", flush=True)
         result = train.train(run_config, fit, held_back, folder)
         weights.save_model(folder / "model.msgpack", result.params, run_config.network)
         models[label] = (result.params, run_config)
         runs[label] = {
             "loss": run_config.loss,
+            "vertex_solver": run_config.vertex_solver,
             "train_seconds": result.seconds,
             "compiled_signatures": result.compiled_signatures,
             "final_loss": result.history[-1]["loss"] if result.history else None,
@@ -149,14 +153,16 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path) -> dict:
 def parse_args(argv=None) -> tuple[ExperimentConfig, Path]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_common_arguments(parser, workdir="runs/unregistered")
+    parser.add_argument("--vertex-solver", choices=("scan", "implicit"), default="scan",
+                        help="the vertex update inside the single-scale Chamfer loss (default: the paper's scan)")
     args = parser.parse_args(argv)
-    return config_from_arguments(args), Path(args.workdir)
+    return config_from_arguments(args), Path(args.workdir), args.vertex_solver
 
 
 def main(argv=None) -> int:
-    config, workdir = parse_args(argv)
+    config, workdir, vertex_solver = parse_args(argv)
     print(json.dumps(train.config_to_dict(config)), flush=True)
-    train_and_evaluate(config, workdir)
+    train_and_evaluate(config, workdir, vertex_solver)
     return 0
 
 

@@ -58,9 +58,13 @@ def test_example_holds_the_noisy_mesh_in_network_order_and_unshared_clean_points
     assert train.ExampleSource(training_meshes, CONFIG.train).build(0).unregistered is None
 
 
-@pytest.mark.parametrize("label", ["chamfer", "chamfer + multi-scale"])
+@pytest.mark.parametrize("label", ["chamfer", "chamfer + multi-scale", "chamfer, implicit solve"])
 def test_chamfer_step_lowers_the_loss_on_a_tiny_mesh(label, training_meshes):
-    config = VARIANTS[label]
+    if label == "chamfer, implicit solve":
+        config = unregistered.variant_configs(CONFIG.train, vertex_solver="implicit")["chamfer"]
+        assert config.vertex_solver == "implicit"
+    else:
+        config = VARIANTS[label]
     example = train.ExampleSource(training_meshes, config).build(0)
     state = train.init_state(config)
     step = train.train_step_for(config)
