@@ -100,7 +100,48 @@ def main() -> int:
                 f"{get('level1_ratio', 'vectorised'):.3f}, {get('level2_ratio', 'vectorised'):.3f} | "
                 f"{get('hierarchy_time', 'vectorised'):.3f} s / {get('hierarchy_time', 'sequential'):.3f} s |")
         out.append("")
-    for name, title in (("vertex_update", "Vertex update"), ("train", "Training step"), ("baselines", "Baselines")):
+    quality = load("quality")
+    if quality:
+        out += ["## The shipped model against the issue's bars", "", header(quality), "",
+                f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", "",
+                "| bar | level | model | bar | best baseline | met |", "|---|---|---|---|---|---|"]
+        for r in quality["rows"]:
+            if r["metric"].startswith("bar_"):
+                out.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
+                           f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
+        out.append("")
+    scans = load("scans")
+    if scans:
+        out += ["## Scans (no ground truth)", "", header(scans), "",
+                "Roughness: mean angle between the normals of faces sharing an edge (degrees).", "",
+                "| scan | faces | input | jaxdenoise | bilateral | picture |", "|---|---|---|---|---|---|"]
+        for mesh in dict.fromkeys(r["mesh"] for r in scans["rows"]):
+            rough = {r["method"]: r["value"] for r in scans["rows"] if r["mesh"] == mesh and r["metric"] == "roughness"}
+            row = next(r for r in scans["rows"] if r["mesh"] == mesh)
+            out.append(f"| {mesh} | {row['faces']:,} | {rough['input']:.2f} | {rough['jaxdenoise']:.2f} | "
+                       f"{rough['bilateral']:.2f} | `{row['picture']}` |")
+        out.append("")
+    rotation = load("rotation_fit")
+    if rotation:
+        out += ["## Fitting one example with and without rotations", "", header(rotation), "",
+                "| setting | steps | final mean angle (deg) |", "|---|---|---|"]
+        for r in rotation["rows"]:
+            out.append(f"| {r['setting']} | {r['steps']} | {r['value']:.2f} |")
+        out.append("")
+    step = load("unregistered_step")
+    if step:
+        out += ["## One unregistered-loss training step at 20k faces", "", header(step), "",
+                "| method | step (s) | first call (s) | peak RSS (GiB) | update error with clean normals (1e-3 diag) |",
+                "|---|---|---|---|---|"]
+        for method in dict.fromkeys(r["method"] for r in step["rows"]):
+            get = lambda metric: next((r["value"] for r in step["rows"]  # noqa: E731
+                                       if r["method"] == method and r["metric"] == metric), float("nan"))
+            out.append(f"| {method} | {get('step_s'):.2f} | {get('first_call_s'):.1f} | {get('peak_rss_gib'):.2f} | "
+                       f"{1e3 * get('update_error_clean_normals'):.3f} |")
+        out.append("")
+    for name, title in (("vertex_update", "Vertex update"), ("train", "Training step"), ("baselines", "Baselines"),
+                        ("multiscale_toy", "Multi-scale vertex update, figure 7 toy"),
+                        ("checkpoint", "The paper run's checkpoint on the real pairs")):
         result = load(name)
         if result:
             out += [f"## {title}", "", header(result), "", f"See `benchmarks/results/{name}.json`"
