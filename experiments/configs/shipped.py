@@ -29,7 +29,7 @@ def get_config() -> ExperimentConfig:
     paper = paper_config()
     train: TrainConfig = paper.train
     return paper.replace(train=train.replace(
-        steps=4_500,
+        steps=3_000,
         schedule="cosine",
         network=dataclasses.replace(train.network, frame="principal_axes"),
         init_from=STAGE1,
