@@ -8,6 +8,7 @@ from __future__ import annotations
 import json
 import sys
 
+from benchmarks.bench_quality import bars_table
 from benchmarks.common import REPO, RESULTS
 
 # (result file, metric, label, target or None): the core pipeline's targets from issue 2.
@@ -103,13 +104,8 @@ def main() -> int:
     quality = load("quality")
     if quality:
         out += ["## The shipped model against the issue's bars", "", header(quality), "",
-                f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", "",
-                "| bar | level | model | bar | best baseline | met |", "|---|---|---|---|---|---|"]
-        for r in quality["rows"]:
-            if r["metric"].startswith("bar_"):
-                out.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
-                           f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
-        out.append("")
+                f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
+        out += bars_table(quality["rows"]) + [""]
     scans = load("scans")
     if scans:
         out += ["## Scans (no ground truth)", "", header(scans), "",

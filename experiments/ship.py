@@ -19,6 +19,7 @@ from pathlib import Path
 
 from flax import serialization
 
+from benchmarks.bench_quality import bars_table
 from jaxdenoise import unet, weights
 
 PACKAGE_WEIGHTS = Path(__file__).resolve().parent.parent / "jaxdenoise" / "weights"
@@ -84,13 +85,8 @@ def card() -> str:
     else:
         lines += [f"From `benchmarks/results/quality.json` ({scored['date'][:10]}, `{scored['command']}`): "
                   "mean angular error after 60 vertex-update iterations, degrees; fresh noise is 3 draws per "
-                  "test mesh and level (the draws the baselines were scored on).", "",
-                  "| bar | level | model | bar | best baseline | met |", "|---|---|---|---|---|---|"]
-        for r in scored["rows"]:
-            if r["metric"].startswith("bar_"):
-                lines.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
-                             f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
-        lines += ["", "Per mesh: `benchmarks/results/quality.md`."]
+                  "test mesh and level (the draws the baselines were scored on).", ""]
+        lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
     lines += ["", "## Limits", "",
               "Trained on 21 synthetic meshes at three noise levels of Gaussian noise along the normals; "
               "scans with other noise (holes, outliers, Kinect-style depth noise) are outside what it has "
