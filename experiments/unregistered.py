@@ -8,10 +8,18 @@ Three networks are trained on the same meshes with the same settings except the 
 
     standard               the angle between predicted and clean normals (paper 6.2; registered)
     chamfer                the Chamfer distance (eq. 7-8) between the mesh that the vertex update
-                           (eq. 6) builds from the predicted normals and points drawn uniformly on
-                           the clean surface, which share no face or vertex with the input (6.4)
+                           (eq. 6) builds from the predicted normals and the ground truth, matched
+                           by nearest neighbour: no face or vertex correspondence is used (6.4)
     chamfer + multi-scale  both extensions: the same loss with the multi-scale heads and the
                            multi-scale vertex update (eq. 9-10, 6.5)
+
+The ground truth of the Chamfer losses is the clean vertices (eq. 7-8's V; ``--chamfer-target
+surface`` draws points on the clean surface instead, which share nothing with the input but
+leave a distance floor larger than the noise at these sizes: see
+``jaxdenoise.train.TrainConfig.chamfer_target``). By default the Chamfer variants start from the
+standard model's parameters (``--chamfer-start scratch``: from a fresh initialisation, which
+600 CPU steps do not train far enough), so the comparison is between the standard model and the
+same model refined through the vertex update.
 
 Each is evaluated on the same noisy test meshes (the same noise draws) after its vertex update
 (the multi-scale network with the multi-scale update, as it was trained): the mean distance of
@@ -49,15 +57,22 @@ NOISY = evaluation.NOISY
 DISTANCE_SCALE = 1e3  # vertex distances are reported in thousandths of the diagonal
 
 
-def variant_configs(config: train.TrainConfig, vertex_solver: str = "scan") -> dict[str, train.TrainConfig]:
+def variant_configs(config: train.TrainConfig, vertex_solver: str = "scan", chamfer_target: str = "vertices",
+                    start_from: str | None = None) -> dict[str, train.TrainConfig]:
     """``{method label: training run}``: ``config`` with each loss (and multi-scale heads where
-    needed); ``vertex_solver="implicit"`` trains the single-scale Chamfer variant through the
-    implicit solve of :mod:`jaxdenoise.implicit_update` instead of the unrolled scan."""
+    needed). For the two Chamfer variants: ``vertex_solver="implicit"`` trains the single-scale
+    one through the implicit solve of :mod:`jaxdenoise.implicit_update` instead of the unrolled
+    scan; ``chamfer_target`` is :attr:`jaxdenoise.train.TrainConfig.chamfer_target`;
+    ``start_from`` (a checkpoint, normally the standard model's) starts them from its parameters
+    instead of from scratch."""
     out = {}
     for label, (_, loss) in VARIANTS.items():
         network = config.network.replace(multi_scale=loss == "chamfer_multiscale")
-        solver = vertex_solver if loss == "chamfer" else "scan"
-        out[label] = config.replace(loss=loss, network=network, vertex_solver=solver)
+        changes = dict(loss=loss, network=network)
+        if loss != "angle":
+            changes.update(chamfer_target=chamfer_target, init_from=start_from,
+                           vertex_solver=vertex_solver if loss == "chamfer" else "scan")
+        out[label] = config.replace(**changes)
     return out
 
 
@@ -109,9 +124,12 @@ def report(rows: list[dict]) -> tuple[dict, str, str]:
     return summaries, markdown, svg
 
 
-def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_solver: str = "scan") -> dict:
+def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_solver: str = "scan",
+                       chamfer_target: str = "vertices", chamfer_start: str = "standard") -> dict:
     """Trains the three networks (resuming checkpoints in ``workdir``), evaluates them on the same
-    test cases, writes the report; returns its summary. ``vertex_solver``: see :func:`variant_configs`."""
+    test cases, writes the report; returns its summary. ``vertex_solver``, ``chamfer_target``:
+    see :func:`variant_configs`; ``chamfer_start``: ``"standard"`` starts the Chamfer variants
+    from the standard model just trained, ``"scratch"`` from a fresh initialisation."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     pipeline.enable_compilation_cache()
@@ -121,7 +139,8 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
     print(f"training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
           f"testing on {len(test)} meshes", flush=True)
     models, runs = {}, {}
-    for label, run_config in variant_configs(config.train, vertex_solver).items():
+    start_from = str(workdir / VARIANTS["standard"][0] / "checkpoint.msgpack") if chamfer_start == "standard" else None
+    for label, run_config in variant_configs(config.train, vertex_solver, chamfer_target, start_from).items():
         folder = workdir / (VARIANTS[label][0] + ("_implicit" if run_config.vertex_solver == "implicit" else ""))
         print(f"--- {label} (loss {run_config.loss})", flush=True)
         result = train.train(run_config, fit, held_back, folder)
@@ -130,6 +149,8 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
         runs[label] = {
             "loss": run_config.loss,
             "vertex_solver": run_config.vertex_solver,
+            "chamfer_target": run_config.chamfer_target,
+            "init_from": run_config.init_from,
             "train_seconds": result.seconds,
             "compiled_signatures": result.compiled_signatures,
             "final_loss": result.history[-1]["loss"] if result.history else None,
@@ -155,14 +176,20 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path]:
     add_common_arguments(parser, workdir="runs/unregistered")
     parser.add_argument("--vertex-solver", choices=("scan", "implicit"), default="scan",
                         help="the vertex update inside the single-scale Chamfer loss (default: the paper's scan)")
+    parser.add_argument("--chamfer-target", choices=("vertices", "surface"), default="vertices",
+                        help="the ground truth of the Chamfer losses: the clean vertices (eq. 7-8, default) or "
+                             "points drawn on the clean surface (no vertex in common with the input)")
+    parser.add_argument("--chamfer-start", choices=("standard", "scratch"), default="standard",
+                        help="start the Chamfer variants from the standard model (default) or from scratch")
     args = parser.parse_args(argv)
-    return config_from_arguments(args), Path(args.workdir), args.vertex_solver
+    return (config_from_arguments(args), Path(args.workdir),
+            dict(vertex_solver=args.vertex_solver, chamfer_target=args.chamfer_target, chamfer_start=args.chamfer_start))
 
 
 def main(argv=None) -> int:
-    config, workdir, vertex_solver = parse_args(argv)
-    print(json.dumps(train.config_to_dict(config)), flush=True)
-    train_and_evaluate(config, workdir, vertex_solver)
+    config, workdir, options = parse_args(argv)
+    print(json.dumps({**train.config_to_dict(config), **options}), flush=True)
+    train_and_evaluate(config, workdir, **options)
     return 0
 
 

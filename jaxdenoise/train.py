@@ -87,6 +87,13 @@ class TrainConfig:
         unregistered ground truth. Their spacing adds about ``0.5 / sqrt(density)`` to the
         accuracy term, so they should outnumber the noisy vertices (a patch of F faces has about
         F / 2 vertices).
+      chamfer_target: ``"surface"`` (those points: no vertex shared with the input) or
+        ``"vertices"``: the clean vertices of the example's faces, eq. 7-8's V as the paper
+        trains (matched by nearest neighbour; the correspondence is never used). With surface
+        points the distance from a perfect result to them is not zero but about a third of
+        the point spacing on each side, which on the CPU-sized runs is larger than what the
+        noise adds (benchmarks/results/unregistered_default/), so the loss barely tells good
+        normals from bad; with vertices a perfect result scores about zero.
       chamfer_samples: queries per side of the Chamfer distance each step (the authors: 500),
         each matched against every point of the other side.
       vertex_iterations: steps of eq. 6 inside the ``"chamfer"`` loss (paper 6.3: 60).
@@ -119,6 +126,7 @@ class TrainConfig:
     network: unet.UNetConfig = unet.UNetConfig()
     loss: str = "angle"
     chamfer_points: int = 16_384
+    chamfer_target: str = "surface"
     chamfer_samples: int = chamfer.DEFAULT_SAMPLES
     vertex_iterations: int = vertex_update.DEFAULT_ITERATIONS
     multiscale_iterations: tuple[int, ...] = vertex_update.DEFAULT_MULTISCALE_ITERATIONS
@@ -127,6 +135,8 @@ class TrainConfig:
     implicit_strength: float = implicit_update.DEFAULT_STRENGTH
 
     def __post_init__(self):
+        if self.chamfer_target not in ("surface", "vertices"):
+            raise ValueError(f"chamfer_target must be 'surface' or 'vertices', got {self.chamfer_target!r}")
         if self.schedule not in ("constant", "cosine"):
             raise ValueError(f"schedule must be 'constant' or 'cosine', got {self.schedule!r}")
         if self.vertex_solver not in ("scan", "implicit"):
@@ -265,7 +275,7 @@ class Example(NamedTuple):
         """The padded shapes, which decide which compiled program the example runs."""
         shapes = tuple(tuple(a.shape) for a in jax.tree_util.tree_leaves(self.hierarchy))
         if self.unregistered is not None:
-            shapes += (self.unregistered.vertices.shape,)
+            shapes += (self.unregistered.vertices.shape, self.unregistered.target_points.shape)
         return shapes
 
 
@@ -291,17 +301,20 @@ class Unregistered(NamedTuple):
 
 
 def unregistered_arrays(
-    vertices: np.ndarray, faces: np.ndarray, clean_points: np.ndarray, n_face_pad: int
+    vertices: np.ndarray, faces: np.ndarray, clean_points: np.ndarray, n_face_pad: int,
+    n_points_pad: int | None = None,
 ) -> Unregistered:
-    """:class:`Unregistered` from a noisy (sub)mesh with faces in network order and clean points."""
+    """:class:`Unregistered` from a noisy (sub)mesh with faces in network order and clean points
+    (padded to ``n_points_pad`` rows, masked, where given)."""
     padded_vertices, padded_faces, face_mask = vertex_update.pad_mesh(vertices, faces, n_face_pad=n_face_pad)
     n = clean_points.shape[0]
+    n_pad = n if n_points_pad is None else n_points_pad
     return Unregistered(
         vertices=padded_vertices.astype(np.float32),
         faces=padded_faces,
         face_mask=face_mask,
-        target_points=clean_points.astype(np.float32),
-        target_mask=np.ones(n, dtype=bool),
+        target_points=graph.pad_rows(clean_points.astype(np.float32), n_pad),
+        target_mask=np.arange(n_pad) < n,
     )
 
 
@@ -316,13 +329,16 @@ def make_example(
     level: str = "",
     source: str = "fresh",
     chamfer_points: int = 0,
+    chamfer_target: str = "surface",
 ) -> Example:
     """An :class:`Example` from noisy and clean positions sharing ``faces``.
 
     The whole noisy mesh is normalised first (as at inference, where patches keep the whole
     mesh's frame), then cut to ``face_ids`` if given. ``seed`` seeds the Graclus visiting order
     and, with ``chamfer_points > 0``, the points drawn on the clean surface of the same faces
-    (in the noisy mesh's normalised frame) for :attr:`Example.unregistered`.
+    (in the noisy mesh's normalised frame) for :attr:`Example.unregistered`; with
+    ``chamfer_target="vertices"`` the targets are instead the clean vertices of the same faces
+    (eq. 7-8's V), padded to a ladder bucket.
     """
     clean_vertices = np.asarray(clean_vertices, dtype=np.float64)
     prepared = mesh.prepare(trimesh.Trimesh(vertices=noisy_vertices, faces=faces, process=False))
@@ -339,9 +355,13 @@ def make_example(
     valid = np.flatnonzero(np.linalg.norm(clean_normals, axis=1) > 0).astype(np.int32)
     extra = None
     if chamfer_points > 0:
-        points = metrics.sample_surface((clean_vertices, clean_faces), chamfer_points, seed=seed)
+        if chamfer_target == "vertices":
+            points = clean_vertices[np.unique(clean_faces)]
+        else:
+            points = metrics.sample_surface((clean_vertices, clean_faces), chamfer_points, seed=seed)
         points = (points - prepared.centre) / prepared.scale
-        extra = unregistered_arrays(vertices, sub_faces[inputs.order], points, inputs.features.shape[0])
+        extra = unregistered_arrays(vertices, sub_faces[inputs.order], points, inputs.features.shape[0],
+                                    n_points_pad=graph.bucket_size(len(points)) if chamfer_target == "vertices" else None)
     return Example(
         features=inputs.features,
         targets=graph.pad_rows(clean_normals.astype(np.float32), inputs.features.shape[0]),
@@ -395,7 +415,7 @@ class ExampleSource:
             g, matrix = self._adjacency(index)
             face_ids = patches.training_patch(g, config.patch_faces, rng, matrix)
         return make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, int(rng.integers(2**31)),
-                            m.name, level, source, _chamfer_points(config))
+                            m.name, level, source, _chamfer_points(config), config.chamfer_target)
 
 
 def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> list[Example]:
@@ -411,7 +431,7 @@ def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> 
                 g = facet_graph(m.faces, config.graph_kind)
                 face_ids = patches.training_patch(g, config.validation_patch_faces, rng)
             out.append(make_example(m.vertices + offset, m.vertices, m.faces, face_ids, config.graph_kind, 0,
-                                    m.name, level, "fresh", _chamfer_points(config)))
+                                    m.name, level, "fresh", _chamfer_points(config), config.chamfer_target))
     return out
 
 
@@ -700,19 +720,27 @@ def _with_defaults(saved: dict, defaults: dict) -> dict:
 
 
 def initial_params(path: str | os.PathLike, template: dict) -> dict:
-    """The parameters of a checkpoint or model file, checked against ``template``'s shapes."""
+    """The parameters of a checkpoint or model file, checked against ``template``'s shapes.
+
+    Layers of ``template`` that the file lacks (the extra heads of a multi-scale network started
+    from a single-scale one) keep their fresh values from ``template``.
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"init_from: no file at {path}")
     payload = serialization.msgpack_restore(path.read_bytes())
     if not isinstance(payload, dict) or "params" not in payload:
         raise ValueError(f"init_from: {path} is neither a checkpoint nor a model file")
-    params = serialization.from_state_dict(template, payload["params"])
-    for (where, a), b in zip(jax.tree_util.tree_leaves_with_path(params), jax.tree_util.tree_leaves(template)):
-        if np.shape(a) != np.shape(b):
-            raise ValueError(f"init_from: {path} has {jax.tree_util.keystr(where)} of shape {np.shape(a)}, "
-                             f"the network needs {np.shape(b)}")
-    return jax.tree_util.tree_map(jnp.asarray, params)
+
+    def merge(fresh, saved, where):
+        if not isinstance(fresh, dict):
+            if np.shape(saved) != np.shape(fresh):
+                raise ValueError(f"init_from: {path} has {where} of shape {np.shape(saved)}, "
+                                 f"the network needs {np.shape(fresh)}")
+            return jnp.asarray(saved)
+        return {k: merge(v, saved[k], f"{where}/{k}") if k in saved else v for k, v in fresh.items()}
+
+    return merge(template, payload["params"], "params")
 
 
 # --------------------------------------------------------------------------- the loop

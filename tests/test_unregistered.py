@@ -27,7 +27,7 @@ def training_meshes():
 
 @pytest.fixture(scope="module")
 def example(training_meshes):
-    return train.ExampleSource(training_meshes, VARIANTS["chamfer"]).build(0)
+    return train.ExampleSource(training_meshes, VARIANTS["chamfer"].replace(chamfer_target="surface")).build(0)
 
 
 def test_config_checks_the_loss():
@@ -58,6 +58,28 @@ def test_example_holds_the_noisy_mesh_in_network_order_and_unshared_clean_points
     assert train.ExampleSource(training_meshes, CONFIG.train).build(0).unregistered is None
 
 
+def test_vertex_targets_are_the_clean_vertices_of_the_example_padded_and_masked(example, training_meshes):
+    config = VARIANTS["chamfer"]
+    assert config.chamfer_target == "vertices"
+    data = train.ExampleSource(training_meshes, config).build(0).unregistered
+    n = int(data.target_mask.sum())
+    noisy_used = data.vertices[np.unique(data.faces[data.face_mask])]
+    # One clean vertex per noisy vertex of the example, in the same frame (within the noise)...
+    assert n == len(noisy_used) and data.target_points.shape[0] >= n and not data.target_mask[n:].any()
+    gaps = np.linalg.norm(data.target_points[:n][:, None] - noisy_used[None], axis=-1).min(axis=1)
+    assert np.median(gaps) < 0.02
+    # ...so a perfect result scores far below the noisy input, unlike surface points.
+    from jaxdenoise import chamfer
+
+    mask = np.zeros(len(data.vertices), bool)
+    mask[np.unique(data.faces[data.face_mask])] = True
+    noisy = float(chamfer.chamfer_loss(jnp.asarray(data.vertices), jnp.asarray(mask), jnp.asarray(data.target_points),
+                                       jnp.asarray(data.target_mask), key=None, n_samples=None))
+    assert noisy > 0 and float(chamfer.chamfer_loss(jnp.asarray(data.target_points), jnp.asarray(data.target_mask),
+                                                    jnp.asarray(data.target_points), jnp.asarray(data.target_mask),
+                                                    key=None, n_samples=None)) < 1e-3 * noisy
+
+
 @pytest.mark.parametrize("label", ["chamfer", "chamfer + multi-scale", "chamfer, implicit solve"])
 def test_chamfer_step_lowers_the_loss_on_a_tiny_mesh(label, training_meshes):
     if label == "chamfer, implicit solve":
@@ -72,7 +94,7 @@ def test_chamfer_step_lowers_the_loss_on_a_tiny_mesh(label, training_meshes):
     # No rotation and the same queries every step: a fixed objective.
     args = (features, hierarchy, jnp.eye(3), data, seed)
     params, opt_state, losses = state.params, state.opt_state, []
-    for _ in range(15):
+    for _ in range(30):
         params, opt_state, loss = step(params, opt_state, *args)
         losses.append(float(loss))
     assert np.isfinite(losses).all()
