@@ -33,6 +33,24 @@ from jaxdenoise import io, noise, train, unet
 SETTINGS = {"no_rotation": ("none", False), "rotation": ("none", True), "rotation_in_frame": ("principal_axes", True)}
 
 
+def near_sharp_edges(example, degrees: float = 20.0) -> np.ndarray:
+    """``[n_valid]`` bool: faces with a graph neighbour whose clean normal differs by more than
+    ``degrees`` (a sharp feature within a ring)."""
+    g = example.hierarchy.graphs[0]
+    rows = example.valid
+    targets = example.targets
+    neighbours = np.asarray(g.neighbours)[rows]
+    real = np.asarray(g.node_mask)[neighbours]
+    cosine = np.einsum("nd,nkd->nk", targets[rows], targets[neighbours])
+    return (np.where(real, cosine, 1.0) < np.cos(np.radians(degrees))).any(axis=1)
+
+
+def face_errors(params, example, network) -> np.ndarray:
+    out = np.asarray(train._predict(params, jnp.asarray(example.features), example.hierarchy, network))
+    rows = example.valid
+    return np.asarray(train.angle_degrees(jnp.asarray(out[rows]), jnp.asarray(example.targets[rows])))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=400)
@@ -46,6 +64,7 @@ def main(argv=None) -> int:
     offset = noise.displacements(vertices, faces, noise.level_strength("n2"), "normal", np.random.default_rng(0))
     example = train.make_example(vertices + offset, vertices, faces, name=args.mesh, level="n2")
     config = train.TrainConfig()
+    edgy = near_sharp_edges(example)
     rows = []
     for setting, (frame, rotate) in SETTINGS.items():
         network = unet.UNetConfig(frame=frame)
@@ -64,10 +83,16 @@ def main(argv=None) -> int:
             if i % 25 == 0 or i == args.steps - 1:
                 curve.append((i + 1, float(loss)))
         final = train.example_error(params, example, network)
+        errors = face_errors(params, example, network)
         common = {"mesh": args.mesh, "faces": example.n_faces, "level": "n2", "setting": setting, "steps": args.steps}
         rows.append({"metric": "final_angular_error_raw_normals", "value": final, "unit": "deg", **common,
                      "loss_curve": curve, "seconds": time.perf_counter() - start})
-        print(f"{setting:18s} final {final:6.2f} deg  curve {[round(v, 2) for _, v in curve[-4:]]}", flush=True)
+        rows.append({"metric": "final_error_near_sharp_edges", "value": float(errors[edgy].mean()), "unit": "deg",
+                     "share_of_faces": float(edgy.mean()), **common})
+        rows.append({"metric": "final_error_away_from_sharp_edges", "value": float(errors[~edgy].mean()),
+                     "unit": "deg", **common})
+        print(f"{setting:18s} final {final:6.2f} deg (near sharp edges {errors[edgy].mean():.2f}, away "
+              f"{errors[~edgy].mean():.2f})  curve {[round(v, 2) for _, v in curve[-4:]]}", flush=True)
     print(f"wrote {write_results('rotation_fit', rows)}")
     return 0
 
