@@ -60,9 +60,10 @@ def card() -> str:
         "`model.msgpack`: the parameters and the network configuration of jaxdenoise's default model "
         "(flax msgpack, no pickle; `jaxdenoise.weights.bundled_model()`).", "",
         "## Training", "",
-        "- Data: the originals of `synthetic/train` of the CNR-layout meshes (`../shared/meshes`), each with its "
-        "real noisy files (n1-n3) and fresh noise along the normals (half each), levels mixed; held back for "
-        "validation by a seeded draw: 3 meshes (cad, casting, sheep). No test mesh was ever trained on.",
+        "- Data: the 24 originals of `synthetic/train` of the CNR-layout meshes (`../shared/meshes`) with fresh "
+        "noise along the normals at n1-n3, levels mixed; where one of the three real noisy training files exists "
+        "for the drawn mesh and level (bunny n2, fandisk n3, julius n2), it is used half the time. Held back for "
+        "validation by a seeded draw: cad, casting, sheep. No test mesh was ever trained on.",
         f"- Run: `experiments/configs/shipped.py` (Adam {training['learning_rate']}, "
         f"{training['patch_faces']}-face breadth-first patches, {training['sampled_faces']} sampled faces per step, "
         "a fresh random rotation per step, the L1 angle loss), in three stages on the 2-core CPU: 4,190 steps "
@@ -88,9 +89,13 @@ def card() -> str:
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
     lines += ["", "## Limits", "",
-              "Trained on 21 synthetic meshes at three noise levels of Gaussian noise along the normals; "
-              "scans with other noise (holes, outliers, Kinect-style depth noise) are outside what it has "
-              "seen. See the numbers above before relying on it."]
+              "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on average. Away "
+              "from sharp features it is close to bilateral filtering (median errors in `quality.md`); near sharp "
+              "edges it rounds them, and that is where most of its error is. It was trained for about a quarter of "
+              "the paper's 20,000 steps in the frame it uses, on a 2-core CPU, and its validation error had "
+              "stopped falling (above).",
+              "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
+              "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"
 
 
