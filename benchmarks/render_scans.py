@@ -24,8 +24,8 @@ from benchmarks.bench_quality import load_any
 from benchmarks.common import RESULTS, meshes_or_say_why, write_results
 from jaxdenoise import baselines, io, mesh, pipeline, render
 
-# A view per scan that shows its relief (elevation, azimuth in degrees).
-VIEWS = {"angel": (0.0, 0.0), "iron": (60.0, 0.0), "rabbit": (10.0, 30.0)}
+# A view per scan that shows its relief (elevation, azimuth in degrees); the angel relief faces -z, head towards -y.
+VIEWS = {"angel": (180.0, 0.0), "iron": (60.0, 0.0), "rabbit": (10.0, 30.0)}
 
 
 def roughness(vertices: np.ndarray, faces: np.ndarray) -> float:

@@ -89,11 +89,12 @@ def card() -> str:
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
     lines += ["", "## Limits", "",
-              "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on average. Away "
-              "from sharp features it is close to bilateral filtering (median errors in `quality.md`); near sharp "
-              "edges it rounds them, and that is where most of its error is. It was trained for about a quarter of "
-              "the paper's 20,000 steps in the frame it uses, on a 2-core CPU, and its validation error had "
-              "stopped falling (above).",
+              "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on average. Its "
+              "median error per face is near bilateral's (0-70% above it, `quality.md`), but it leaves many more "
+              "faces off by over 10 degrees (joint n1: 8.8% against 0.6%): it rounds sharp edges. Fitting a single "
+              "example shows the same split (`benchmarks/results/rotation_fit.json`: errors near sharp edges "
+              "several times those away from them). It was trained for about a quarter of the paper's 20,000 "
+              "steps in the frame it uses, on a 2-core CPU, and its validation error had stopped falling (above).",
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"
