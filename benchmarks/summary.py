@@ -120,9 +120,13 @@ def main() -> int:
     rotation = load("rotation_fit")
     if rotation:
         out += ["## Fitting one example with and without rotations", "", header(rotation), "",
-                "| setting | steps | final mean angle (deg) |", "|---|---|---|"]
-        for r in rotation["rows"]:
-            out.append(f"| {r['setting']} | {r['steps']} | {r['value']:.2f} |")
+                "| setting | steps | final mean angle (deg) | near sharp edges | away from them |", "|---|---|---|---|---|"]
+        for setting in dict.fromkeys(r["setting"] for r in rotation["rows"]):
+            value = {r["metric"]: r for r in rotation["rows"] if r["setting"] == setting}
+            out.append(f"| {setting} | {value['final_angular_error_raw_normals']['steps']} | "
+                       f"{value['final_angular_error_raw_normals']['value']:.2f} | "
+                       f"{value['final_error_near_sharp_edges']['value']:.2f} | "
+                       f"{value['final_error_away_from_sharp_edges']['value']:.2f} |")
         out.append("")
     step = load("unregistered_step")
     if step:
