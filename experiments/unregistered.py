@@ -125,11 +125,14 @@ def report(rows: list[dict]) -> tuple[dict, str, str]:
 
 
 def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_solver: str = "scan",
-                       chamfer_target: str = "vertices", chamfer_start: str = "standard") -> dict:
+                       chamfer_target: str = "vertices", chamfer_start: str = "standard",
+                       variants: tuple[str, ...] | None = None) -> dict:
     """Trains the three networks (resuming checkpoints in ``workdir``), evaluates them on the same
     test cases, writes the report; returns its summary. ``vertex_solver``, ``chamfer_target``:
     see :func:`variant_configs`; ``chamfer_start``: ``"standard"`` starts the Chamfer variants
-    from the standard model just trained, ``"scratch"`` from a fresh initialisation."""
+    from the standard model just trained, ``"scratch"`` from a fresh initialisation. ``variants``:
+    train and evaluate only these labels of :data:`VARIANTS` (default: all; a Chamfer variant
+    started from the standard model needs the standard model's checkpoint in ``workdir``)."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     pipeline.enable_compilation_cache()
@@ -141,6 +144,8 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
     models, runs = {}, {}
     start_from = str(workdir / VARIANTS["standard"][0] / "checkpoint.msgpack") if chamfer_start == "standard" else None
     for label, run_config in variant_configs(config.train, vertex_solver, chamfer_target, start_from).items():
+        if variants is not None and label not in variants:
+            continue
         folder = workdir / (VARIANTS[label][0] + ("_implicit" if run_config.vertex_solver == "implicit" else ""))
         print(f"--- {label} (loss {run_config.loss})", flush=True)
         result = train.train(run_config, fit, held_back, folder)
@@ -181,9 +186,12 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path]:
                              "points drawn on the clean surface (no vertex in common with the input)")
     parser.add_argument("--chamfer-start", choices=("standard", "scratch"), default="standard",
                         help="start the Chamfer variants from the standard model (default) or from scratch")
+    parser.add_argument("--variants", nargs="+", choices=tuple(VARIANTS),
+                        help="train and evaluate only these networks (default: all three)")
     args = parser.parse_args(argv)
     return (config_from_arguments(args), Path(args.workdir),
-            dict(vertex_solver=args.vertex_solver, chamfer_target=args.chamfer_target, chamfer_start=args.chamfer_start))
+            dict(vertex_solver=args.vertex_solver, chamfer_target=args.chamfer_target, chamfer_start=args.chamfer_start,
+                 variants=tuple(args.variants) if args.variants else None))
 
 
 def main(argv=None) -> int:

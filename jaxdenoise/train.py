@@ -841,7 +841,9 @@ def train(
         mine = config_to_dict(config)
         # A key that an older checkpoint lacks (at any depth) had its default value then.
         saved = _with_defaults(saved, config_to_dict(TrainConfig()))
-        differ = sorted(k for k in mine if k not in ("steps", "checkpoint_every_s", "log_every", "validation_every")
+        # init_from only decides where a new run starts, so a resumed run may name another copy.
+        differ = sorted(k for k in mine if k not in ("steps", "checkpoint_every_s", "log_every", "validation_every",
+                                                     "init_from")
                         and saved[k] != mine[k])
         if differ:
             raise ValueError(f"{checkpoint} was written by a different configuration ({', '.join(differ)} differ)")
