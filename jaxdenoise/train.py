@@ -92,7 +92,7 @@ class TrainConfig:
         trains (matched by nearest neighbour; the correspondence is never used). With surface
         points the distance from a perfect result to them is not zero but about a third of
         the point spacing on each side, which on the CPU-sized runs is larger than what the
-        noise adds (benchmarks/results/unregistered_default/), so the loss barely tells good
+        noise adds (benchmarks/results/chamfer_floor.json), so the loss barely tells good
         normals from bad; with vertices a perfect result scores about zero.
       chamfer_samples: queries per side of the Chamfer distance each step (the authors: 500),
         each matched against every point of the other side.
