@@ -1,6 +1,7 @@
 """Why the shipped network works in a principal-axis frame: fitting one fixed example.
 
     python -m benchmarks.bench_rotation_fit [--steps 400]
+    python -m benchmarks.bench_rotation_fit --steps 1200 --settings no_rotation rotation_in_frame --name rotation_fit_long
 
 One training example (fandisk from ``synthetic/train``, fresh n2 noise, one fixed draw) and a
 freshly initialised network, trained by the same jitted step as ``jaxdenoise.train`` (Adam 1e-3,
@@ -55,6 +56,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--mesh", default="fandisk")
+    parser.add_argument("--settings", nargs="+", choices=tuple(SETTINGS), default=list(SETTINGS))
+    parser.add_argument("--name", default="rotation_fit", help="the results file: benchmarks/results/NAME.json")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
     if root is None:
@@ -66,7 +69,8 @@ def main(argv=None) -> int:
     config = train.TrainConfig()
     edgy = near_sharp_edges(example)
     rows = []
-    for setting, (frame, rotate) in SETTINGS.items():
+    for setting in args.settings:
+        frame, rotate = SETTINGS[setting]
         network = unet.UNetConfig(frame=frame)
         params = unet.init_params(jax.random.key(0), network)
         optimizer = optax.adam(config.learning_rate)
@@ -93,7 +97,7 @@ def main(argv=None) -> int:
                      "unit": "deg", **common})
         print(f"{setting:18s} final {final:6.2f} deg (near sharp edges {errors[edgy].mean():.2f}, away "
               f"{errors[~edgy].mean():.2f})  curve {[round(v, 2) for _, v in curve[-4:]]}", flush=True)
-    print(f"wrote {write_results('rotation_fit', rows)}")
+    print(f"wrote {write_results(args.name, rows)}")
     return 0
 
 
