@@ -20,14 +20,14 @@ import numpy as np
 from flax import serialization
 
 from benchmarks.common import RESULTS, meshes_or_say_why, write_results
-from jaxdenoise import io, metrics, mesh, pipeline, unet
+from jaxdenoise import io, metrics, mesh, pipeline, train, unet
 
 PAIRS = {"sharp_sphere_n3": "sharp_sphere", "nicolo_n2": "nicolo"}
 
 
-def checkpoint_params(path: Path) -> tuple[dict, int]:
-    payload = serialization.msgpack_restore(path.read_bytes())
-    return payload["params"], int(payload["step"])
+def checkpoint_params(path: Path) -> tuple[dict, unet.UNetConfig, int]:
+    run = train.saved_run(serialization.msgpack_restore(path.read_bytes()))
+    return run.params, run.network, run.step
 
 
 def best_baseline(mesh_name: str) -> tuple[str, float] | None:
@@ -48,8 +48,7 @@ def main(argv=None) -> int:
     root = meshes_or_say_why()
     if root is None:
         return 0
-    params, step = checkpoint_params(args.checkpoint)
-    config = unet.UNetConfig()
+    params, config, step = checkpoint_params(args.checkpoint)
     rows = []
     for noisy_name, clean_name in PAIRS.items():
         noisy = io.load_mesh(root / "synthetic/test/noisy" / f"{noisy_name}.obj")

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS, meshes_or_say_why, write_results
-from jaxdenoise import baselines, mesh, metrics, pipeline, unet, weights
+from jaxdenoise import baselines, mesh, metrics, pipeline, train, unet, weights
 from jaxdenoise.datasets import CNRDataset
 
 LEVELS = ("n1", "n2", "n3")
@@ -50,12 +50,12 @@ def load_any(path: Path | None) -> tuple[dict, unet.UNetConfig, str]:
         return (*bundled, "bundled jaxdenoise/weights/model.msgpack")
     from flax import serialization
 
-    payload = serialization.msgpack_restore(path.read_bytes())
+    data = path.read_bytes()
+    payload = serialization.msgpack_restore(data)
     if "opt_state" in payload:  # a training checkpoint
-        network = json.loads(payload["config"])["network"]
-        network["widths"] = tuple(network["widths"])
-        return payload["params"], unet.UNetConfig(**network), f"checkpoint {path} at step {payload['step']}"
-    return (*weights.model_from_bytes(path.read_bytes(), str(path)), f"model {path}")
+        run = train.saved_run(payload)
+        return run.params, run.network, f"checkpoint {path} at step {run.step}"
+    return (*weights.model_from_bytes(data, str(path)), f"model {path}")
 
 
 def baseline_means(names: list[str]) -> tuple[dict, dict]:

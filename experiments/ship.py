@@ -20,7 +20,7 @@ from pathlib import Path
 from flax import serialization
 
 from benchmarks.bench_quality import bars_table
-from jaxdenoise import unet, weights
+from jaxdenoise import train, weights
 
 PACKAGE_WEIGHTS = Path(__file__).resolve().parent.parent / "jaxdenoise" / "weights"
 QUALITY = Path(__file__).resolve().parent.parent / "benchmarks" / "results" / "quality.json"
@@ -33,17 +33,13 @@ def sha256(path: Path) -> str:
 def ship(checkpoint: Path) -> Path:
     """Writes the checkpoint's parameters and network configuration as the bundled model, and
     ``provenance.json`` beside it (the training configuration and history summary)."""
-    payload = serialization.msgpack_restore(checkpoint.read_bytes())
-    config = json.loads(payload["config"])
-    network = dict(config["network"])
-    network["widths"] = tuple(network["widths"])
-    history = json.loads(payload["history"])
-    path = weights.save_model(PACKAGE_WEIGHTS / weights.BUNDLED, payload["params"], unet.UNetConfig(**network))
-    validation = [(h["step"], h["validation"]) for h in history if "validation" in h]
+    run = train.saved_run(serialization.msgpack_restore(checkpoint.read_bytes()))
+    path = weights.save_model(PACKAGE_WEIGHTS / weights.BUNDLED, run.params, run.network)
+    validation = [(h["step"], h["validation"]) for h in run.history if "validation" in h]
     provenance = {
         "checkpoint": str(checkpoint),
-        "steps": int(payload["step"]),
-        "training": config,
+        "steps": run.step,
+        "training": run.config,
         "validation_by_step": validation,
         "sha256": sha256(path),
     }

@@ -65,9 +65,9 @@ def implicit_update_padded(
     """
     normals = jnp.where(face_mask[:, None], normals, 0.0).astype(vertices.dtype)
     inv_valence = _inv_valence(faces, face_mask, vertices.shape[0], vertices.dtype)
-    valence = jnp.where(inv_valence > 0, 1.0 / jnp.where(inv_valence > 0, inv_valence, 1.0), 0.0)
-    # Lone vertices get weight 1 in the proximal term, which pins them at x0.
-    weight = jnp.where(valence > 0, valence, 1.0 / (2.0 * strength))
+    # The proximal weight of each vertex is its valence; a vertex of no real face gets a
+    # coefficient of 1 (2 * strength * weight), which pins it at x0.
+    weight = jnp.where(inv_valence > 0, 1.0 / jnp.where(inv_valence > 0, inv_valence, 1.0), 1.0 / (2.0 * strength))
     optimality = partial(_objective_gradient, faces=faces, valence=weight, strength=strength)
 
     # Jacobi-like preconditioner: the Hessian's diagonal grows with the valence.

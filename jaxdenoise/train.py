@@ -46,6 +46,7 @@ import trimesh
 from flax import serialization
 
 from jaxdenoise import chamfer, graph, implicit_update, mesh, metrics, noise, patches, unet, vertex_update
+from jaxdenoise import frame as frames
 from jaxdenoise.facet_graph import facet_graph
 from jaxdenoise.pipeline import DenoiseOptions, network_inputs
 
@@ -457,9 +458,7 @@ def angle_degrees(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
 
 def rotate_features(features: jnp.ndarray, rotation: jnp.ndarray) -> jnp.ndarray:
     """Rotates the normal (columns 0-2) and barycentre (3-5) of ``[n, >=6]`` features by ``[3, 3]``."""
-    return jnp.concatenate(
-        [features[:, :3] @ rotation.T, features[:, 3:6] @ rotation.T, features[:, 6:]], axis=1
-    )
+    return frames.to_frame(features, rotation)
 
 
 def loss_fn(params, features, hierarchy, rotation, rows, targets, weights, network: unet.UNetConfig):
@@ -708,6 +707,26 @@ def load_checkpoint(path: str | os.PathLike, template: TrainState) -> tuple[Trai
     rng.bit_generator.state = json.loads(payload["rng"])
     state = TrainState(params, opt_state, int(payload["step"]), rng, json.loads(payload["history"]))
     return state, json.loads(payload["config"])
+
+
+class SavedRun(NamedTuple):
+    """What a checkpoint says of its run, without the optimiser state (:func:`saved_run`)."""
+
+    params: dict
+    network: unet.UNetConfig
+    step: int
+    config: dict
+    history: list
+
+
+def saved_run(payload: dict) -> SavedRun:
+    """The parameters, network configuration, step, run configuration and history of a restored
+    checkpoint payload (``flax.serialization.msgpack_restore`` of a :func:`save_checkpoint` file)."""
+    config = json.loads(payload["config"])
+    network = dict(config["network"])
+    network["widths"] = tuple(network["widths"])
+    return SavedRun(payload["params"], unet.UNetConfig(**network), int(payload["step"]), config,
+                    json.loads(payload["history"]))
 
 
 def _with_defaults(saved: dict, defaults: dict) -> dict:
