@@ -742,7 +742,9 @@ def initial_params(path: str | os.PathLike, template: dict) -> dict:
     """The parameters of a checkpoint or model file, checked against ``template``'s shapes.
 
     Layers of ``template`` that the file lacks (the extra heads of a multi-scale network started
-    from a single-scale one) keep their fresh values from ``template``.
+    from a single-scale one) keep their fresh values from ``template``. A head's hidden layer that
+    now has more inputs (``UNetConfig.head_sees_normal`` on a network trained without it) gets zero
+    weights for the new ones, so training starts from exactly the saved network's output.
     """
     path = Path(path)
     if not path.is_file():
@@ -753,6 +755,9 @@ def initial_params(path: str | os.PathLike, template: dict) -> dict:
 
     def merge(fresh, saved, where):
         if not isinstance(fresh, dict):
+            if _widened_head_input(where, np.shape(saved), np.shape(fresh)):
+                extra = np.zeros((fresh.shape[0] - saved.shape[0], fresh.shape[1]), np.float32)
+                return jnp.asarray(np.concatenate([np.asarray(saved), extra]))
             if np.shape(saved) != np.shape(fresh):
                 raise ValueError(f"init_from: {path} has {where} of shape {np.shape(saved)}, "
                                  f"the network needs {np.shape(fresh)}")
@@ -760,6 +765,12 @@ def initial_params(path: str | os.PathLike, template: dict) -> dict:
         return {k: merge(v, saved[k], f"{where}/{k}") if k in saved else v for k, v in fresh.items()}
 
     return merge(template, payload["params"], "params")
+
+
+def _widened_head_input(where: str, saved: tuple, fresh: tuple) -> bool:
+    """Whether a head's hidden weights gained input rows (appended inputs), all else equal."""
+    return (where.endswith("/hidden/w") and "/head" in where and len(saved) == len(fresh) == 2
+            and saved[1] == fresh[1] and saved[0] < fresh[0])
 
 
 # --------------------------------------------------------------------------- the loop

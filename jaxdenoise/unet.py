@@ -49,6 +49,10 @@ class UNetConfig:
       frame: ``"none"`` (the paper: absolute coordinates) or ``"principal_axes"``: inputs are
         expressed in the principal-axis frame of the barycentres and the normals rotated back
         (:mod:`jaxdenoise.frame`), which makes the network rotation-equivariant by construction.
+      head_sees_normal: the level-0 head also gets each face's own input normal (a deviation from
+        the paper, off by default). A FeaSt convolution averages over the face's whole
+        neighbourhood (about 13 faces, the face itself among them), so without it the network
+        never sees which side of a sharp edge a face lies on, only a blur of both sides.
     """
 
     m: int = 9
@@ -61,6 +65,7 @@ class UNetConfig:
     negative_slope: float = 0.1
     checkpoint: bool = True
     frame: str = "none"
+    head_sees_normal: bool = False
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -91,7 +96,7 @@ def conv_shapes(config: UNetConfig) -> dict[str, tuple[int, int]]:
 def head_inputs(config: UNetConfig) -> dict[str, int]:
     """``head name -> input width``: the level-0 head, plus levels 1 and 2 when multi-scale."""
     w0, w1, w2 = config.widths
-    heads = {"head0": w0}
+    heads = {"head0": w0 + (3 if config.head_sees_normal else 0)}
     if config.multi_scale:
         heads.update({"head1": w1, "head2": w2})
     return heads
@@ -202,6 +207,8 @@ def apply(
     x0 = conv("up0", unpool(x1, c0, g0), g0)
     x0 = act(conv("fuse0", jnp.concatenate([x0, skip0], axis=-1), g0))
 
+    if config.head_sees_normal:  # appended last, so a head trained without it is the first rows
+        x0 = jnp.concatenate([x0, features[:, :3]], axis=-1)
     if rows is None:
         normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope), 0.0)
     else:

@@ -173,3 +173,25 @@ def test_cosine_schedule_decays_to_its_floor_and_counts_in_the_optimiser_state()
     assert counts and all(int(c) == 5 for c in counts)
     with pytest.raises(ValueError, match="schedule must be"):
         _tiny_config(schedule="linear")
+
+
+def test_init_from_a_network_whose_head_did_not_see_the_normal_starts_at_its_output(ico, tmp_path):
+    config = _tiny_config(steps=2)
+    first = train.train(config, [ico], workdir=tmp_path / "first", stream=io.StringIO())
+    seeing = TINY.replace(head_sees_normal=True)
+    params = train.initial_params(tmp_path / "first" / "checkpoint.msgpack", unet.init_params(jax.random.key(1), seeing))
+    assert params["head0"]["hidden"]["w"].shape == (TINY.widths[0] + 3, TINY.head_width)
+    assert float(jnp.abs(params["head0"]["hidden"]["w"][TINY.widths[0]:]).max()) == 0.0
+    example = train.make_example(ico.vertices + 0.01, ico.vertices, ico.faces)
+    features = jnp.asarray(example.features)
+    np.testing.assert_allclose(np.asarray(unet.apply(params, features, example.hierarchy, seeing)),
+                               np.asarray(unet.apply(first.params, features, example.hierarchy, TINY)), atol=1e-6)
+    # The new rows receive gradient, so training can use the face's own normal.
+    rows = jnp.asarray(example.valid[:64])
+
+    def loss(p):
+        return jnp.mean(train.angle_degrees(unet.apply(p, features, example.hierarchy, seeing, rows),
+                                            jnp.asarray(example.targets)[rows]))
+
+    grads = jax.grad(loss)(params)
+    assert float(jnp.abs(grads["head0"]["hidden"]["w"][TINY.widths[0]:]).max()) > 0.0

@@ -139,3 +139,32 @@ def test_multi_scale_heads_and_gradients(sphere):
     # Every layer receives gradient (no dead branch in the U-Net wiring).
     for name in unet.conv_shapes(CONFIG):
         assert float(jnp.abs(grads[name]["W"]).max()) > 0.0, name
+
+
+def _identity_head(params, config):
+    """Head weights that return each face's own input normal: zero on the U-Net's features, and
+    the pair (n, -n) through the leaky ReLU, since lrelu(t) - lrelu(-t) = (1 + slope) t."""
+    w0 = config.widths[0]
+    hidden = np.zeros((w0 + 3, config.head_width), np.float32)
+    hidden[w0:, :3], hidden[w0:, 3:6] = np.eye(3), -np.eye(3)
+    out = np.zeros((config.head_width, 3), np.float32)
+    out[:3], out[3:6] = np.eye(3), -np.eye(3)
+    out /= 1.0 + config.negative_slope
+    head = {"hidden": {"w": jnp.asarray(hidden), "b": jnp.zeros(config.head_width)},
+            "out": {"w": jnp.asarray(out), "b": jnp.zeros(3)}}
+    return {**params, "head0": head}
+
+
+@pytest.mark.parametrize("frame", ["none", "principal_axes"])
+def test_head_that_sees_the_input_normal_can_return_it_exactly(sphere, frame):
+    # Without the option no face sees its own normal apart from its neighbours' (FeaSt averages
+    # over the neighbourhood), so the identity, the right answer on a clean mesh, is out of reach.
+    features, hierarchy, n_face = sphere
+    config = CONFIG.replace(head_sees_normal=True, frame=frame)
+    assert unet.n_params(config) == unet.n_params(CONFIG) + 3 * 1024
+    params = _identity_head(unet.init_params(jax.random.key(0), config), config)
+    normals = np.asarray(unet.apply(params, features, hierarchy, config))
+    np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
+    rows = jnp.arange(0, n_face, 7, dtype=jnp.int32)
+    on_rows = np.asarray(unet.apply(params, features, hierarchy, config, rows))
+    np.testing.assert_allclose(on_rows, np.asarray(features[rows, :3]), atol=1e-5)
