@@ -67,6 +67,12 @@ class TrainConfig:
       patch_faces: meshes above this many faces give a breadth-first patch of this size per
         example (reference: 20,000).
       sampled_faces: faces whose angle enters the loss each step (reference: 4,000, paper 10k).
+      sharp_fraction: the share of the sampled faces drawn from faces near sharp features (a
+        deviation from the paper, which samples uniformly; 0 by default): faces whose clean
+        normal differs by more than ``sharp_angle`` degrees from a facet-graph neighbour's. The
+        rest are drawn uniformly. The network learns these faces last (see
+        ``benchmarks/bench_rotation_fit.py``), and they carry most of its error.
+      sharp_angle: the angle, in degrees, that makes a face sharp for ``sharp_fraction``.
       levels: noise levels mixed in training (each example draws one uniformly).
       real_noisy_fraction: where a real noisy file exists for the drawn mesh and level, the share
         of examples that use it rather than fresh noise on the original.
@@ -113,6 +119,8 @@ class TrainConfig:
     final_learning_rate_fraction: float = 0.01
     patch_faces: int = 20_000
     sampled_faces: int = 4_000
+    sharp_fraction: float = 0.0
+    sharp_angle: float = 20.0
     levels: tuple[str, ...] = ("n1", "n2", "n3")
     real_noisy_fraction: float = 0.5
     noise_kind: str = "normal"
@@ -144,6 +152,8 @@ class TrainConfig:
             raise ValueError(f"vertex_solver must be 'scan' or 'implicit', got {self.vertex_solver!r}")
         if self.vertex_solver == "implicit" and self.loss != "chamfer":
             raise ValueError("vertex_solver='implicit' is implemented for loss='chamfer' only")
+        if not 0.0 <= self.sharp_fraction <= 1.0:
+            raise ValueError(f"sharp_fraction must lie in [0, 1], got {self.sharp_fraction}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; expected one of {', '.join(LOSSES)}")
         if self.loss == "chamfer_multiscale" and not self.network.multi_scale:
@@ -259,6 +269,8 @@ class Example(NamedTuple):
       source: ``"real"`` (a noisy file) or ``"fresh"`` (noise drawn for this example).
       n_faces: real faces in the example.
       unregistered: for the Chamfer losses only (None otherwise), see :class:`Unregistered`.
+      crease: ``[n_pad]`` float32, per row the largest angle in degrees between its clean normal
+        and a facet-graph neighbour's (0 on padding), for ``TrainConfig.sharp_fraction``.
     """
 
     features: np.ndarray
@@ -270,6 +282,7 @@ class Example(NamedTuple):
     source: str
     n_faces: int
     unregistered: "Unregistered | None" = None
+    crease: np.ndarray | None = None
 
     @property
     def signature(self) -> tuple:
@@ -363,9 +376,10 @@ def make_example(
         points = (points - prepared.centre) / prepared.scale
         extra = unregistered_arrays(vertices, sub_faces[inputs.order], points, inputs.features.shape[0],
                                     n_points_pad=graph.bucket_size(len(points)) if chamfer_target == "vertices" else None)
+    targets = graph.pad_rows(clean_normals.astype(np.float32), inputs.features.shape[0])
     return Example(
         features=inputs.features,
-        targets=graph.pad_rows(clean_normals.astype(np.float32), inputs.features.shape[0]),
+        targets=targets,
         valid=valid,
         hierarchy=graph.to_device(inputs.hierarchy),
         name=name,
@@ -373,7 +387,21 @@ def make_example(
         source=source,
         n_faces=int(sub_faces.shape[0]),
         unregistered=extra,
+        crease=crease_angles(targets, inputs.hierarchy.graphs[0]),
     )
+
+
+def crease_angles(normals: np.ndarray, g: graph.PaddedGraph) -> np.ndarray:
+    """``[n_pad]`` per row, the largest angle (degrees) between its normal and a neighbour's in
+    ``g``; edges touching padding or a zero (degenerate) normal count as 0."""
+    senders, receivers = np.asarray(g.senders), np.asarray(g.receivers)
+    defined = np.asarray(g.node_mask) & (np.linalg.norm(normals, axis=1) > 0)
+    real = defined[senders] & defined[receivers]
+    cosines = np.clip(np.sum(normals[senders] * normals[receivers], axis=1), -1.0, 1.0)
+    angles = np.where(real, np.degrees(np.arccos(cosines)), 0.0)
+    out = np.zeros(len(normals), np.float32)
+    np.maximum.at(out, receivers, angles.astype(np.float32))
+    return out
 
 
 class ExampleSource:
@@ -572,7 +600,7 @@ def step_arguments(example: Example, config: TrainConfig, rng: np.random.Generat
     then the sampled rows (angle loss) or the seed of the Chamfer queries."""
     features, rotation = jnp.asarray(example.features), jnp.asarray(random_rotation(rng).astype(np.float32))
     if not config.unregistered:
-        rows, weights = sample_rows(example.valid, config.sampled_faces, rng)
+        rows, weights = sample_loss_rows(example, config, rng)
         return (features, example.hierarchy, rotation, jnp.asarray(rows), jnp.asarray(example.targets[rows]),
                 jnp.asarray(weights))
     seed = jnp.asarray(rng.integers(2**32, dtype=np.uint32))
@@ -634,6 +662,19 @@ def sample_rows(valid: np.ndarray, k: int, rng: np.random.Generator) -> tuple[np
     weights = np.zeros(k, np.float32)
     weights[: valid.size] = 1.0
     return rows, weights
+
+
+def sample_loss_rows(example: Example, config: TrainConfig, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """The ``config.sampled_faces`` rows of a step's loss: uniform over the valid rows, or with
+    ``config.sharp_fraction`` of them drawn among the sharp ones (again if there are too few)."""
+    k = config.sampled_faces
+    sharp = example.valid[example.crease[example.valid] > config.sharp_angle] if config.sharp_fraction > 0 else ()
+    k_sharp = int(round(config.sharp_fraction * k)) if len(sharp) else 0
+    if k_sharp == 0:
+        return sample_rows(example.valid, k, rng)
+    rows_sharp = rng.choice(sharp, size=k_sharp, replace=len(sharp) < k_sharp).astype(np.int32)
+    rows, weights = sample_rows(example.valid, k - k_sharp, rng)
+    return np.concatenate([rows_sharp, rows]), np.concatenate([np.ones(k_sharp, np.float32), weights])
 
 
 # --------------------------------------------------------------------------- state and checkpoints

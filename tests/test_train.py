@@ -195,3 +195,39 @@ def test_init_from_a_network_whose_head_did_not_see_the_normal_starts_at_its_out
 
     grads = jax.grad(loss)(params)
     assert float(jnp.abs(grads["head0"]["hidden"]["w"][TINY.widths[0]:]).max()) > 0.0
+
+
+def _subdivided_box():
+    box = trimesh.creation.box()
+    for _ in range(3):
+        box = box.subdivide()
+    return box  # 768 faces: flat sides with 90-degree edges
+
+
+def test_crease_angles_are_90_degrees_along_the_edges_of_a_box_and_0_inside_its_sides():
+    box = _subdivided_box()
+    example = train.make_example(box.vertices, box.vertices, box.faces)
+    crease = example.crease[example.valid]
+    # A face touches an edge of the box when one of its vertices lies on two sides at once.
+    on_sides = np.sum(np.isclose(np.abs(box.vertices), 0.5), axis=1)
+    touching = (on_sides[box.faces] >= 2).any(axis=1)
+    assert np.all(np.isin(np.round(crease, 3), [0.0, 90.0]))
+    assert np.sum(crease > 45) == np.sum(touching)
+    assert np.all(example.crease[example.n_faces:] == 0.0)
+
+
+def test_sharp_fraction_draws_that_share_of_the_loss_rows_among_sharp_faces():
+    box = _subdivided_box()
+    example = train.make_example(box.vertices, box.vertices, box.faces)
+    sharp = set(example.valid[example.crease[example.valid] > 20].tolist())
+    assert 0 < len(sharp) < example.n_faces / 2
+    config = train.TrainConfig(sampled_faces=200, sharp_fraction=0.5)
+    rows, weights = train.sample_loss_rows(example, config, np.random.default_rng(0))
+    assert rows.shape == weights.shape == (200,) and np.all(weights == 1.0)
+    assert np.mean([r in sharp for r in rows]) >= 0.5
+    uniform_rows, _ = train.sample_loss_rows(example, config.replace(sharp_fraction=0.0), np.random.default_rng(0))
+    expected, _ = train.sample_rows(example.valid, 200, np.random.default_rng(0))
+    np.testing.assert_array_equal(uniform_rows, expected)
+    assert np.mean([r in sharp for r in uniform_rows]) < 0.5
+    with pytest.raises(ValueError, match="sharp_fraction"):
+        train.TrainConfig(sharp_fraction=1.5)

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from jaxdenoise.train import TrainConfig
 
-NAMES = ("test", "default", "paper", "shipped", "head_normal")
+NAMES = ("test", "default", "paper", "shipped", "head_normal", "sharp")
 
 
 @dataclass(frozen=True)
