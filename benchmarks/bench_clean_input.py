@@ -6,7 +6,9 @@ A denoiser should leave a clean mesh (nearly) as it is. For each ``synthetic/tes
 this feeds the clean mesh itself to each model (model files or checkpoints; default: the bundled
 model) and records the mean angular error of the raw normals against the mesh's own normals;
 next to it, the raw-normal error on one fresh n1 draw (``bench_baselines``' seed). A floor near
-the n1 error says the network blurs whatever it is given.
+the n1 error says the network blurs whatever it is given. Each error is also split between the
+faces near a crease (an angle over 20 degrees between the clean normals of two facet-graph
+neighbours, ``metrics.crease_angles``) and the rest.
 
 Writes ``benchmarks/results/clean_input.json``.
 """
@@ -21,13 +23,16 @@ import numpy as np
 
 from benchmarks.bench_quality import BUNDLED, load_any
 from benchmarks.common import meshes_or_say_why, write_results
-from jaxdenoise import mesh, metrics, pipeline
+from jaxdenoise import facet_graph, mesh, metrics, pipeline
 from jaxdenoise.datasets import CNRDataset
 
 
-def raw_error(params, config, noisy, truth_normals) -> float:
+CREASE = 20.0  # degrees
+
+
+def raw_errors(params, config, noisy, truth_normals) -> np.ndarray:
     normals = pipeline.predict_normals(mesh.prepare(noisy), params, config)
-    return float(metrics.angular_errors_of_normals(normals, truth_normals).mean())
+    return metrics.angular_errors_of_normals(normals, truth_normals)
 
 
 def main(argv=None) -> int:
@@ -48,13 +53,23 @@ def main(argv=None) -> int:
         models.append({"model": described, "sha256": digest, "head_sees_normal": config.head_sees_normal})
         for name in names:
             original = test.load_original(name)
-            truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
+            faces = np.asarray(original.faces)
+            truth = mesh.face_normals_and_areas(np.asarray(original.vertices), faces)[0]
+            g = facet_graph.facet_graph(faces, kind="extended")
+            near = metrics.crease_angles(truth, np.asarray(g.senders), np.asarray(g.receivers)) > CREASE
             noisy = next(iter(test.fresh_pairs("n1", seed=2000, draws=1, names=[name]))).noisy
-            common = {"mesh": name, "faces": len(original.faces), "model": described, "sha256": digest}
-            clean, n1 = raw_error(params, config, original, truth), raw_error(params, config, noisy, truth)
-            rows.append({"metric": "angular_error_raw_normals_clean_input", "value": clean, "unit": "deg", **common})
-            rows.append({"metric": "angular_error_raw_normals_n1", "value": n1, "unit": "deg", **common})
-            print(f"{described}: {name:12s} clean input {clean:6.2f}  n1 {n1:6.2f} deg", flush=True)
+            common = {"mesh": name, "faces": len(faces), "model": described, "sha256": digest,
+                      "near_crease_share": float(near.mean())}
+            line = f"{described}: {name:12s}"
+            for label, given in (("clean_input", original), ("n1", noisy)):
+                errors = raw_errors(params, config, given, truth)
+                for part, mask in (("", slice(None)), ("_near_creases", near), ("_away_from_creases", ~near)):
+                    value = float(errors[mask].mean()) if errors[mask].size else float("nan")
+                    rows.append({"metric": f"angular_error_raw_normals_{label}{part}", "value": value, "unit": "deg",
+                                 **common})
+                line += (f"  {label} {errors.mean():6.2f} (creases {errors[near].mean():6.2f}, "
+                         f"away {errors[~near].mean():5.2f})")
+            print(line, flush=True)
     path = write_results("clean_input", rows, {"models": models})
     print(f"wrote {path}")
     return 0

@@ -66,6 +66,20 @@ def angular_errors_of_normals(normals: np.ndarray, truth_normals: np.ndarray) ->
     return np.where(degenerate, 90.0, np.degrees(np.arctan2(sine, cosine)))
 
 
+def crease_angles(normals: np.ndarray, senders: np.ndarray, receivers: np.ndarray) -> np.ndarray:
+    """``[n]`` per face, the largest angle in degrees between its normal and that of a neighbour
+    (edges ``senders -> receivers`` of a facet graph); 0 for a face with no neighbour. Edges that
+    touch a zero (degenerate) normal count as 0. Faces above about 20 degrees lie at sharp
+    features, where denoisers differ most."""
+    normals = np.asarray(normals)
+    defined = np.linalg.norm(normals, axis=1) > 0
+    real = defined[senders] & defined[receivers]
+    angles = np.where(real, angular_errors_of_normals(normals[senders], normals[receivers]), 0.0)
+    out = np.zeros(len(normals))
+    np.maximum.at(out, receivers, angles)
+    return out
+
+
 def mean_angular_error(result, truth) -> float:
     """Mean over faces of :func:`angular_errors`, in degrees (the paper's main measure)."""
     return float(angular_errors(result, truth).mean())

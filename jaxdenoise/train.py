@@ -392,16 +392,9 @@ def make_example(
 
 
 def crease_angles(normals: np.ndarray, g: graph.PaddedGraph) -> np.ndarray:
-    """``[n_pad]`` per row, the largest angle (degrees) between its normal and a neighbour's in
-    ``g``; edges touching padding or a zero (degenerate) normal count as 0."""
-    senders, receivers = np.asarray(g.senders), np.asarray(g.receivers)
-    defined = np.asarray(g.node_mask) & (np.linalg.norm(normals, axis=1) > 0)
-    real = defined[senders] & defined[receivers]
-    cosines = np.clip(np.sum(normals[senders] * normals[receivers], axis=1), -1.0, 1.0)
-    angles = np.where(real, np.degrees(np.arccos(cosines)), 0.0)
-    out = np.zeros(len(normals), np.float32)
-    np.maximum.at(out, receivers, angles.astype(np.float32))
-    return out
+    """``[n_pad]`` float32 :func:`jaxdenoise.metrics.crease_angles` of padded ``normals`` over
+    the padded graph ``g``; padding rows (zero normals) get 0."""
+    return metrics.crease_angles(normals, np.asarray(g.senders), np.asarray(g.receivers)).astype(np.float32)
 
 
 class ExampleSource:
