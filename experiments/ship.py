@@ -24,6 +24,7 @@ from jaxdenoise import train, weights
 
 PACKAGE_WEIGHTS = Path(__file__).resolve().parent.parent / "jaxdenoise" / "weights"
 QUALITY = Path(__file__).resolve().parent.parent / "benchmarks" / "results" / "quality.json"
+STAGES = Path(__file__).resolve().parent / "checkpoints" / "shipped" / "stages.json"
 
 
 def sha256(path: Path) -> str:
@@ -51,6 +52,7 @@ def card() -> str:
     provenance = json.loads((PACKAGE_WEIGHTS / "provenance.json").read_text())
     training = provenance["training"]
     model_sha = sha256(PACKAGE_WEIGHTS / weights.BUNDLED)
+    stages = json.loads(STAGES.read_text())["stages"]
     lines = [
         "# The shipped model", "",
         "`model.msgpack`: the parameters and the network configuration of jaxdenoise's default model "
@@ -60,13 +62,14 @@ def card() -> str:
         "noise along the normals at n1-n3, levels mixed; where one of the three real noisy training files exists "
         "for the drawn mesh and level (bunny n2, fandisk n3, julius n2), it is used half the time. Held back for "
         "validation by a seeded draw: cad, casting, sheep. No test mesh was ever trained on.",
-        f"- Run: `experiments/configs/shipped.py` (Adam {training['learning_rate']}, "
-        f"{training['patch_faces']}-face breadth-first patches, {training['sampled_faces']} sampled faces per step, "
-        "a fresh random rotation per step, the L1 angle loss), in three stages on the 2-core CPU: 4,190 steps "
-        "of the `paper` run (absolute coordinates, constant 1e-3; `experiments/checkpoints/cnr_paper/`), "
-        "850 steps in the principal-axis frame at a constant 1e-3 (`experiments/checkpoints/shipped/stage1.msgpack`), "
-        f"then {provenance['steps']} steps in the frame with the learning rate decayed "
-        f"({training['schedule']}, to {training['final_learning_rate_fraction']} of it).",
+        f"- Run: Adam {training['learning_rate']}, {training['patch_faces']}-face breadth-first patches, "
+        f"{training['sampled_faces']} sampled faces per step, a fresh random rotation per step, the L1 angle loss; "
+        f"in {len(stages)} stages on the 2-core CPU ({sum(s['steps'] for s in stages):,} steps in all), each "
+        "starting from the parameters of the one before (`experiments/checkpoints/shipped/stages.json`):",
+    ]
+    lines += [f"  {i}. {s['steps']:,} steps, config `{s['config']}`: {s['what']} (`{s['parameters']}`)."
+              for i, s in enumerate(stages, 1)]
+    lines += [
         f"- Network: {json.dumps(training['network'])}. `frame: principal_axes` expresses the inputs in the "
         "principal-axis frame of each (sub)mesh (`jaxdenoise.frame`), which makes the network "
         "rotation-equivariant by construction.",
