@@ -6,7 +6,9 @@ RUN and BASELINE are checkpoints or history files (``{"history": [...]}``, as in
 ``experiments/checkpoints/shipped/``). Runs with the same seed and data draw the same example
 (mesh, level, noise, patch) at every step whatever their network, so the difference of their
 losses step by step is a paired comparison, far less noisy than comparing two means. Only steps
-where both saw the same mesh and level count. Validations are listed as logged.
+where both saw the same mesh and level count. Validations are listed as logged. Where the runs'
+losses measure different things (one samples its loss faces otherwise), only validations
+compare; say so with ``--note``.
 
 Writes ``benchmarks/results/NAME.json``: one row per window of steps (mean loss of each run and
 the mean paired difference with its standard error), and one per validation.
@@ -54,6 +56,7 @@ def main(argv=None) -> int:
     parser.add_argument("baseline", type=Path)
     parser.add_argument("--name", required=True)
     parser.add_argument("--window", type=int, default=250)
+    parser.add_argument("--note", default="", help="what the reader must know, kept in the result file")
     args = parser.parse_args(argv)
     run, base = history_of(args.run), history_of(args.baseline)
     rows = []
@@ -69,7 +72,8 @@ def main(argv=None) -> int:
                              "mesh": "held-back meshes", "faces": None, "step": h["step"]})
     print("validation run:", [(h["step"], round(h["validation"], 2)) for h in run if "validation" in h])
     print("validation baseline:", [(h["step"], round(h["validation"], 2)) for h in base if "validation" in h])
-    path = write_results(args.name, rows, {"run": str(args.run), "baseline": str(args.baseline)})
+    path = write_results(args.name, rows, {"run": str(args.run), "baseline": str(args.baseline),
+                                             "note": args.note})
     print(f"wrote {path}")
     return 0
 

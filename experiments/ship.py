@@ -72,7 +72,9 @@ def card() -> str:
     lines += [
         f"- Network: {json.dumps(training['network'])}. `frame: principal_axes` expresses the inputs in the "
         "principal-axis frame of each (sub)mesh (`jaxdenoise.frame`), which makes the network "
-        "rotation-equivariant by construction.",
+        "rotation-equivariant by construction."
+        + (" `head_sees_normal: true` gives the level-0 head each face's own input normal besides the U-Net's "
+           "features (`jaxdenoise.unet.UNetConfig`)." if training["network"].get("head_sees_normal") else ""),
         "- Validation (mean angle of the raw normals on the held-back meshes, degrees, by step): "
         + ", ".join(f"{s}: {v:.2f}" for s, v in provenance["validation_by_step"]) + ".",
         f"- SHA-256 of `model.msgpack`: `{model_sha}`.", "",

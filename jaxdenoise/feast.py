@@ -71,8 +71,10 @@ def n_params(d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper"
     return m * d_in * d_out + d_out + n_assign * m * d_in + m
 
 
-def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper") -> dict:
-    """Layer parameters: weights ~ N(0, 0.05), biases (``b``, ``c``) ~ N(0, 0.01).
+def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper",
+                assignment_std: float = WEIGHT_STD) -> dict:
+    """Layer parameters: weights ~ N(0, 0.05), biases (``b``, ``c``) ~ N(0, 0.01); the assignment
+    weights ``u`` and ``v`` ~ N(0, ``assignment_std``), 0.05 as the reference.
 
     Returns ``{"W": [M, D, E], "b": [E], "u": [D, M], "c": [M]}`` plus ``"v": [D, M]`` for the
     ``"paper"`` assignment.
@@ -82,11 +84,11 @@ def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: A
     params = {
         "W": WEIGHT_STD * jax.random.normal(k_w, (m, d_in, d_out), jnp.float32),
         "b": BIAS_STD * jax.random.normal(k_b, (d_out,), jnp.float32),
-        "u": WEIGHT_STD * jax.random.normal(k_u, (d_in, m), jnp.float32),
+        "u": assignment_std * jax.random.normal(k_u, (d_in, m), jnp.float32),
         "c": BIAS_STD * jax.random.normal(k_c, (m,), jnp.float32),
     }
     if assignment == "paper":
-        params["v"] = WEIGHT_STD * jax.random.normal(k_v, (d_in, m), jnp.float32)
+        params["v"] = assignment_std * jax.random.normal(k_v, (d_in, m), jnp.float32)
     return params
 
 

@@ -53,6 +53,12 @@ class UNetConfig:
         the paper, off by default). A FeaSt convolution averages over the face's whole
         neighbourhood (about 13 faces, the face itself among them), so without it the network
         never sees which side of a sharp edge a face lies on, only a blur of both sides.
+      assignment_init_std: the spread of the FeaSt assignment weights ``u`` and ``v`` at
+        initialisation (the reference: 0.05). At 0.05 the softmax over the M weights starts
+        nearly uniform, and in the models trained here it stayed so (the largest of the 9
+        weights averages 0.17 on an edge of the first layer after 11,000 steps, uniform being
+        0.11): every convolution is then close to a plain mean over the neighbourhood, which
+        blurs sharp edges. A larger spread starts the assignment discriminative.
     """
 
     m: int = 9
@@ -66,6 +72,7 @@ class UNetConfig:
     checkpoint: bool = True
     frame: str = "none"
     head_sees_normal: bool = False
+    assignment_init_std: float = fst.WEIGHT_STD
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -125,7 +132,7 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     keys = jax.random.split(key, len(convs) + 2 * len(heads))
     params = {}
     for k, (name, (d_in, d_out)) in zip(keys, convs.items()):
-        params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment)
+        params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment, config.assignment_init_std)
     head_keys = keys[len(convs):]
     for i, (name, d_in) in enumerate(heads.items()):
         params[name] = {

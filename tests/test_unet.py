@@ -168,3 +168,19 @@ def test_head_that_sees_the_input_normal_can_return_it_exactly(sphere, frame):
     rows = jnp.arange(0, n_face, 7, dtype=jnp.int32)
     on_rows = np.asarray(unet.apply(params, features, hierarchy, config, rows))
     np.testing.assert_allclose(on_rows, np.asarray(features[rows, :3]), atol=1e-5)
+
+
+def test_assignment_init_std_decides_whether_the_first_assignment_starts_uniform(sphere):
+    from jaxdenoise import feast
+
+    features, hierarchy, _ = sphere
+    g0 = hierarchy.graphs[0]
+    real = np.asarray(g0.node_mask)[np.asarray(g0.receivers)]
+    largest = {}
+    for std in (0.05, 1.0):
+        params = unet.init_params(jax.random.key(0), CONFIG.replace(assignment_init_std=std))
+        assert np.std(np.asarray(params["down0"]["u"])) == pytest.approx(std, rel=0.3)
+        q = jax.nn.softmax(feast.assignment_logits(params["down0"], features, g0, "paper"), axis=-1)
+        largest[std] = float(np.asarray(q)[real].max(axis=1).mean())
+    assert largest[0.05] < 0.15  # 1/9 = 0.11: a plain mean over the neighbourhood
+    assert largest[1.0] > 0.3

@@ -1,4 +1,6 @@
-"""The run behind the shipped model (``jaxdenoise/weights/model.msgpack``): the reference's
+"""Stage 2 of the shipped model's training (``experiments/checkpoints/shipped/stages.json``; its
+parameters are ``experiments/checkpoints/shipped/stage2.msgpack``, which the ``sharp`` config,
+the stage behind the bundled weights, starts from): the reference's
 setting on the CNR training meshes (as ``paper``: Adam from 1e-3, 20k-face patches, 4,000 sampled
 faces, a fresh random rotation per step, levels mixed), with two changes made by measurement on
 this 2-core CPU:
