@@ -128,6 +128,48 @@ def main() -> int:
                        f"{value['final_error_near_sharp_edges']['value']:.2f} | "
                        f"{value['final_error_away_from_sharp_edges']['value']:.2f} |")
         out.append("")
+    clean = load("clean_input")
+    if clean:
+        out += ["## What the models do to clean meshes", "", header(clean), "",
+                "Mean angle (degrees) of the raw normals against the mesh's own, given the clean mesh and one "
+                "n1 draw; `creases`: faces with a neighbour whose clean normal is over 20 degrees away.", "",
+                "| model | mesh | faces near creases | clean: all | clean: creases | clean: away | n1: all | "
+                "n1: creases | n1: away |", "|---|---|---|---|---|---|---|---|---|"]
+        for model in dict.fromkeys(r["model"] for r in clean["rows"]):
+            for mesh in dict.fromkeys(r["mesh"] for r in clean["rows"] if r["model"] == model):
+                value = {r["metric"].replace("angular_error_raw_normals_", ""): r for r in clean["rows"]
+                         if r["model"] == model and r["mesh"] == mesh}
+                cells = [f"{value[k]['value']:.2f}" for k in ("clean_input", "clean_input_near_creases",
+                         "clean_input_away_from_creases", "n1", "n1_near_creases", "n1_away_from_creases")]
+                out.append(f"| {model} | {mesh} | {value['n1']['near_crease_share']:.1%} | " + " | ".join(cells) + " |")
+        out.append("")
+    assignment = load("assignment")
+    if assignment:
+        out += ["## How much the first FeaSt layer uses its assignment", "", header(assignment), "",
+                "| model | mean largest q (uniform 0.111) | edges with largest q > 0.5 | logit std over m | u std |",
+                "|---|---|---|---|---|"]
+        for model in dict.fromkeys(r["model"] for r in assignment["rows"]):
+            value = {r["metric"]: r["value"] for r in assignment["rows"] if r["model"] == model}
+            out.append(f"| {model} | {value['assignment_max_q_mean']:.3f} | "
+                       f"{value['assignment_edges_max_q_above_half']:.1%} | "
+                       f"{value['assignment_logit_std_over_m']:.3f} | {value['assignment_u_std']:.3f} |")
+        out.append("")
+    for name in ("head_normal_vs_stage2", "sharp_vs_stage2", "assignment_spread_vs_paper"):
+        paired = load(name)
+        if not paired:
+            continue
+        out += [f"## Paired runs: `{paired['run']}` against `{paired['baseline']}`", "", header(paired), ""]
+        if paired.get("note"):
+            out += [paired["note"], ""]
+        out += ["| steps | run loss | baseline loss | paired difference (deg) |", "|---|---|---|---|"]
+        for r in paired["rows"]:
+            if r["metric"] == "training_loss_paired_difference":
+                out.append(f"| {r['first_step']}-{r['last_step']} | {r['run_loss']:.3f} | {r['baseline_loss']:.3f} | "
+                           f"{r['value']:+.3f} +- {r['standard_error']:.3f} |")
+        for label in ("run", "baseline"):
+            steps = [f"{r['step']}: {r['value']:.2f}" for r in paired["rows"] if r["metric"] == f"validation_{label}"]
+            out += ["", f"Validation of the {label} by step: " + ", ".join(steps) + "."]
+        out.append("")
     step = load("unregistered_step")
     if step:
         out += ["## One unregistered-loss training step at 20k faces", "", header(step), "",

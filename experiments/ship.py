@@ -65,10 +65,11 @@ def card() -> str:
         f"- Run: Adam {training['learning_rate']}, {training['patch_faces']}-face breadth-first patches, "
         f"{training['sampled_faces']} sampled faces per step, a fresh random rotation per step, the L1 angle loss; "
         f"in {len(stages)} stages on the 2-core CPU ({sum(s['steps'] for s in stages):,} steps in all), each "
-        "starting from the parameters of the one before (`experiments/checkpoints/shipped/stages.json`):",
+        "starting from the parameters of the one before (`experiments/checkpoints/shipped/stages.json`; stage 0 "
+        "is the `paper` run, and stage N's parameters are `stageN.msgpack`):",
     ]
     lines += [f"  {i}. {s['steps']:,} steps, config `{s['config']}`: {s['what']} (`{s['parameters']}`)."
-              for i, s in enumerate(stages, 1)]
+              for i, s in enumerate(stages)]
     lines += [
         f"- Network: {json.dumps(training['network'])}. `frame: principal_axes` expresses the inputs in the "
         "principal-axis frame of each (sub)mesh (`jaxdenoise.frame`), which makes the network "
@@ -91,11 +92,14 @@ def card() -> str:
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
     lines += ["", "## Limits", "",
               "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on average. Its "
-              "median error per face is near bilateral's (0-70% above it, `quality.md`), but it leaves many more "
-              "faces off by over 10 degrees (joint n1: 8.8% against 0.6%): it rounds sharp edges. Fitting a single "
-              "example shows the same split (`benchmarks/results/rotation_fit.json`: errors near sharp edges "
-              "several times those away from them). It was trained for about a quarter of the paper's 20,000 "
-              "steps in the frame it uses, on a 2-core CPU, and its validation error had stopped falling (above).",
+              "median error per face is near bilateral's (`quality.md`), but it leaves many more faces off by over "
+              "10 degrees: it rounds sharp edges. Given a clean CAD test mesh (joint, part_Lp, sharp_sphere), its "
+              "normals are 16-21 degrees off on the faces next to a crease and 2-3 degrees off elsewhere (`benchmarks/results/clean_input.json`).",
+              "- Its FeaSt convolutions barely use their assignment weights: the largest of the 9 weights of the "
+              "first layer averages 0.17 per edge (uniform: 0.11; `benchmarks/results/assignment.json`), so each "
+              "convolution is close to a plain mean over the neighbourhood, which cannot tell the sides of a "
+              "crease apart. The weights start at the reference's spread of 0.05 and have barely moved in 11,040 "
+              "steps.",
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"
