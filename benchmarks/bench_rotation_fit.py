@@ -36,14 +36,8 @@ SETTINGS = {"no_rotation": ("none", False), "rotation": ("none", True), "rotatio
 
 def near_sharp_edges(example, degrees: float = 20.0) -> np.ndarray:
     """``[n_valid]`` bool: faces with a graph neighbour whose clean normal differs by more than
-    ``degrees`` (a sharp feature within a ring)."""
-    g = example.hierarchy.graphs[0]
-    rows = example.valid
-    targets = example.targets
-    neighbours = np.asarray(g.neighbours)[rows]
-    real = np.asarray(g.node_mask)[neighbours]
-    cosine = np.einsum("nd,nkd->nk", targets[rows], targets[neighbours])
-    return (np.where(real, cosine, 1.0) < np.cos(np.radians(degrees))).any(axis=1)
+    ``degrees`` (a sharp feature within a ring; ``Example.crease``)."""
+    return example.crease[example.valid] > degrees
 
 
 def face_errors(params, example, network) -> np.ndarray:
