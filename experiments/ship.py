@@ -99,8 +99,9 @@ def card() -> str:
               "first layer averages 0.17 per edge (uniform: 0.11; `benchmarks/results/assignment.json`), so each "
               "convolution is close to a plain mean over the neighbourhood, which cannot tell the sides of a "
               "crease apart. The weights start at the reference's spread of 0.05 and have barely moved in 11,040 "
-              "steps. Started at a spread of 1.0 they stay discriminative, but the training loss is the same "
-              "(`benchmarks/results/assignment_spread_vs_paper.json`), so this is a symptom more than the cause.",
+              "steps. Started at a spread of 1.0 they stay discriminative, but the training loss is only "
+              "0.03-0.05 degrees lower after 2,000 steps (`benchmarks/results/assignment_spread_vs_paper.json`), "
+              "so this is a symptom more than the cause.",
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"

@@ -1,4 +1,5 @@
-"""An A/B pair from scratch, 1,000 steps each on the CNR training meshes: this one initialises
+"""An A/B pair from scratch, 1,000 steps each on the CNR training meshes (then resumed to 2,000
+with ``--steps 2000``; ``experiments/checkpoints/assignment_ab/``): this one initialises
 FeaSt's assignment weights as the reference does (N(0, 0.05)), ``assignment_spread`` with
 N(0, 1). Everything else is stage 3's setting (the principal-axis frame, half
 the loss faces near creases, the head seeing each face's normal) at a constant 1e-3, and the
