@@ -154,6 +154,8 @@ class TrainConfig:
             raise ValueError("vertex_solver='implicit' is implemented for loss='chamfer' only")
         if not 0.0 <= self.sharp_fraction <= 1.0:
             raise ValueError(f"sharp_fraction must lie in [0, 1], got {self.sharp_fraction}")
+        if not 0.0 <= self.sharp_angle < 180.0:
+            raise ValueError(f"sharp_angle must lie in [0, 180) degrees, got {self.sharp_angle}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; expected one of {', '.join(LOSSES)}")
         if self.loss == "chamfer_multiscale" and not self.network.multi_scale:

@@ -77,6 +77,8 @@ class UNetConfig:
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
             raise ValueError(f"widths needs {N_LEVELS} entries, got {self.widths}")
+        if not self.assignment_init_std >= 0:
+            raise ValueError(f"assignment_init_std must be >= 0, got {self.assignment_init_std}")
         if self.frame not in frames.FRAMES:
             raise ValueError(f"frame must be one of {frames.FRAMES}, got {self.frame!r}")
         fst._check(self.assignment, self.layout)

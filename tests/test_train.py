@@ -231,3 +231,5 @@ def test_sharp_fraction_draws_that_share_of_the_loss_rows_among_sharp_faces():
     assert np.mean([r in sharp for r in uniform_rows]) < 0.5
     with pytest.raises(ValueError, match="sharp_fraction"):
         train.TrainConfig(sharp_fraction=1.5)
+    with pytest.raises(ValueError, match="sharp_angle"):
+        train.TrainConfig(sharp_angle=-5.0)

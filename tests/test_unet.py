@@ -184,3 +184,5 @@ def test_assignment_init_std_decides_whether_the_first_assignment_starts_uniform
         largest[std] = float(np.asarray(q)[real].max(axis=1).mean())
     assert largest[0.05] < 0.15  # 1/9 = 0.11: a plain mean over the neighbourhood
     assert largest[1.0] > 0.3
+    with pytest.raises(ValueError, match="assignment_init_std"):
+        CONFIG.replace(assignment_init_std=-1.0)
