@@ -16,14 +16,13 @@ Writes ``benchmarks/results/assignment.json``.
 from __future__ import annotations
 
 import argparse
-import hashlib
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from benchmarks.bench_quality import BUNDLED, load_any
+from benchmarks.bench_quality import load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, write_results
 from jaxdenoise import feast, frame, graph, mesh, pipeline
 from jaxdenoise.datasets import CNRDataset
@@ -56,7 +55,7 @@ def main(argv=None) -> int:
         params, config, described = load_any(path)
         q, logits = first_layer_assignment(params, config, prepared.vertices, prepared.faces)
         common = {"mesh": args.mesh, "faces": prepared.n_faces, "model": described,
-                  "sha256": hashlib.sha256((path or BUNDLED).read_bytes()).hexdigest(), "layer": "down0",
+                  "sha256": model_sha256(path), "layer": "down0",
                   "uniform": 1.0 / q.shape[1]}
         values = {"assignment_max_q_mean": (float(q.max(axis=1).mean()), "probability"),
                   "assignment_edges_max_q_above_half": (float((q.max(axis=1) > 0.5).mean()), "fraction"),

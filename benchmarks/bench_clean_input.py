@@ -16,12 +16,11 @@ Writes ``benchmarks/results/clean_input.json``.
 from __future__ import annotations
 
 import argparse
-import hashlib
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_quality import BUNDLED, load_any
+from benchmarks.bench_quality import load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, write_results
 from jaxdenoise import facet_graph, mesh, metrics, pipeline
 from jaxdenoise.datasets import CNRDataset
@@ -46,21 +45,23 @@ def main(argv=None) -> int:
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
     names = args.test_meshes.split(",") if args.test_meshes else sorted(test.originals)
-    rows, models = [], []
+    models = []  # (params, config, what the rows say of the model)
     for path in args.models or [None]:
         params, config, described = load_any(path)
-        digest = hashlib.sha256((path or BUNDLED).read_bytes()).hexdigest()
-        models.append({"model": described, "sha256": digest, "head_sees_normal": config.head_sees_normal})
-        for name in names:
-            original = test.load_original(name)
-            faces = np.asarray(original.faces)
-            truth = mesh.face_normals_and_areas(np.asarray(original.vertices), faces)[0]
-            g = facet_graph.facet_graph(faces, kind="extended")
-            near = metrics.crease_angles(truth, np.asarray(g.senders), np.asarray(g.receivers)) > CREASE
-            noisy = next(iter(test.fresh_pairs("n1", seed=2000, draws=1, names=[name]))).noisy
-            common = {"mesh": name, "faces": len(faces), "model": described, "sha256": digest,
+        models.append((params, config, {"model": described, "sha256": model_sha256(path),
+                                        "head_sees_normal": config.head_sees_normal}))
+    rows = []
+    for name in names:  # each mesh, its creases and its noise once, for every model
+        original = test.load_original(name)
+        faces = np.asarray(original.faces)
+        truth = mesh.face_normals_and_areas(np.asarray(original.vertices), faces)[0]
+        g = facet_graph.facet_graph(faces, kind="extended")
+        near = metrics.crease_angles(truth, np.asarray(g.senders), np.asarray(g.receivers)) > CREASE
+        noisy = next(iter(test.fresh_pairs("n1", seed=2000, draws=1, names=[name]))).noisy
+        for params, config, about in models:
+            common = {"mesh": name, "faces": len(faces), "model": about["model"], "sha256": about["sha256"],
                       "near_crease_share": float(near.mean())}
-            line = f"{described}: {name:12s}"
+            line = f"{about['model']}: {name:12s}"
             for label, given in (("clean_input", original), ("n1", noisy)):
                 errors = raw_errors(params, config, given, truth)
                 for part, mask in (("", slice(None)), ("_near_creases", near), ("_away_from_creases", ~near)):
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
                 line += (f"  {label} {errors.mean():6.2f} (creases {errors[near].mean():6.2f}, "
                          f"away {errors[~near].mean():5.2f})")
             print(line, flush=True)
-    path = write_results("clean_input", rows, {"models": models})
+    path = write_results("clean_input", rows, {"models": [about for _, _, about in models]})
     print(f"wrote {path}")
     return 0
 

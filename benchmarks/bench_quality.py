@@ -41,6 +41,11 @@ BUNDLED = Path(weights.__file__).parent / "weights" / weights.BUNDLED
 PAPER_N2 = {"joint": 1.81, "part_Lp": 2.33, "screwdriver": 3.15, "nicolo": 4.09, "carter100K": 5.63}
 
 
+def model_sha256(path: Path | None) -> str:
+    """The SHA-256 of a model file or checkpoint, or of the bundled model (``path`` None)."""
+    return hashlib.sha256((path or BUNDLED).read_bytes()).hexdigest()
+
+
 def load_any(path: Path | None) -> tuple[dict, unet.UNetConfig, str]:
     """``(params, config, description)`` of a model file, a checkpoint, or the bundled model."""
     if path is None:
@@ -98,7 +103,7 @@ def main(argv=None) -> int:
     if root is None:
         return 0
     params, config, described = load_any(args.model)
-    digest = hashlib.sha256((args.model or BUNDLED).read_bytes()).hexdigest()
+    digest = model_sha256(args.model)
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
     bilateral = baselines.get("bilateral")

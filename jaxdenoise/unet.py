@@ -51,14 +51,17 @@ class UNetConfig:
         (:mod:`jaxdenoise.frame`), which makes the network rotation-equivariant by construction.
       head_sees_normal: the level-0 head also gets each face's own input normal (a deviation from
         the paper, off by default). A FeaSt convolution averages over the face's whole
-        neighbourhood (about 13 faces, the face itself among them), so without it the network
-        never sees which side of a sharp edge a face lies on, only a blur of both sides.
+        neighbourhood (about 13 faces, the face itself among them), so otherwise a face's own
+        normal reaches the head only mixed with its neighbours'. On its own it did not lower
+        the training loss (``benchmarks/results/head_normal_vs_stage2.json``).
       assignment_init_std: the spread of the FeaSt assignment weights ``u`` and ``v`` at
         initialisation (the reference: 0.05). At 0.05 the softmax over the M weights starts
         nearly uniform, and in the models trained here it stayed so (the largest of the 9
         weights averages 0.17 on an edge of the first layer after 11,000 steps, uniform being
         0.11): every convolution is then close to a plain mean over the neighbourhood, which
-        blurs sharp edges. A larger spread starts the assignment discriminative.
+        blurs sharp edges. A larger spread starts the assignment discriminative and keeps it so,
+        but trained from scratch it lowered the loss only slightly
+        (``benchmarks/results/assignment_spread_vs_paper.json``).
     """
 
     m: int = 9
