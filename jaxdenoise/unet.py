@@ -62,6 +62,10 @@ class UNetConfig:
         blurs sharp edges. A larger spread starts the assignment discriminative and keeps it so,
         but trained from scratch it lowered the loss only slightly
         (``benchmarks/results/assignment_spread_vs_paper.json``).
+      barycentre_features: whether the convolutions see each face's barycentre (the paper: yes).
+        False zeroes those three inputs after the frame is taken (which still uses them, as do
+        the coarsening and the vertex update), so the network sees normals only and cannot tie a
+        normal to a place on the training shapes.
     """
 
     m: int = 9
@@ -76,6 +80,7 @@ class UNetConfig:
     frame: str = "none"
     head_sees_normal: bool = False
     assignment_init_std: float = fst.WEIGHT_STD
+    barycentre_features: bool = True
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -210,6 +215,8 @@ def apply(
         back = lambda normals: frames.from_frame(normals, axes)  # noqa: E731
     else:
         back = lambda normals: normals  # noqa: E731
+    if not config.barycentre_features:
+        features = features.at[:, 3:6].set(0.0)
     skip0 = act(conv("down0", features, g0))
     skip1 = act(conv("down1", max_pool(skip0, c0, g1), g1))
     x2 = act(conv("bottom0", max_pool(skip1, c1, g2), g2))

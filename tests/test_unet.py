@@ -186,3 +186,24 @@ def test_assignment_init_std_decides_whether_the_first_assignment_starts_uniform
     assert largest[1.0] > 0.3
     with pytest.raises(ValueError, match="assignment_init_std"):
         CONFIG.replace(assignment_init_std=-1.0)
+
+
+@pytest.mark.parametrize("frame", ["none", "principal_axes"])
+def test_without_barycentre_features_only_the_normals_and_the_frame_matter(sphere, params, apply_jit, frame):
+    features, hierarchy, n_face = sphere
+    blind = CONFIG.replace(barycentre_features=False, frame=frame)
+    assert unet.n_params(blind) == unet.n_params(CONFIG)  # the inputs are zeroed, not dropped
+    # Moving every barycentre by the same offset keeps the principal-axis frame (made unique by
+    # stretching and skewing the sphere's barycentres), so a blind network's output stays the
+    # same while the paper's changes.
+    centres = features[:n_face, 3:6]
+    features = features.at[:n_face, 3:6].set(centres * jnp.array([1.0, 0.7, 0.4]) + 0.5 * centres**2)
+    moved = features.at[:n_face, 3:6].add(jnp.array([0.3, -0.2, 0.1]))
+    seeing = CONFIG.replace(frame=frame)
+    out = {name: (np.asarray(apply_jit(params, features, hierarchy, c)), np.asarray(apply_jit(params, moved, hierarchy, c)))
+           for name, c in (("blind", blind), ("seeing", seeing))}
+    np.testing.assert_allclose(*out["blind"], atol=1e-6)
+    assert np.abs(out["seeing"][0] - out["seeing"][1]).max() > 1e-3
+    # ... and it is not constant in the normals.
+    flipped = features.at[:n_face, :3].multiply(-1.0)
+    assert np.abs(np.asarray(apply_jit(params, flipped, hierarchy, blind)) - out["blind"][0]).max() > 1e-3
