@@ -227,6 +227,45 @@ def feast(
     return jnp.where(graph.node_mask[:, None], y, 0.0)
 
 
+def feast_edge_inputs(
+    params: dict,
+    own: jnp.ndarray,
+    per_edge: jnp.ndarray,
+    graph: PaddedGraph,
+    *,
+    assignment: Assignment = "paper",
+    checkpoint: bool = True,
+) -> jnp.ndarray:
+    """FeaSt where each edge brings its own input: ``y_i = b + 1/|S_i| sum_j sum_m q_m(x_i, x_ij) W_m x_ij``.
+
+    ``x_ij = per_edge [n_edge_pad, D]`` is the sender of edge j -> i as the receiver sees it (in
+    its frame, :mod:`jaxdenoise.local_frame`) and ``x_i = own [n_node_pad, D]`` the receiver
+    itself; with ``x_ij = x_j`` and ``own = x`` this is :func:`feast`. Runs on the edge list
+    (``[n_edge, M, D]`` per layer: meant for the narrow first layer). Zero on padding rows.
+    """
+    _check(assignment)
+    w = params["W"]
+    m, d_in, d_out = w.shape
+    if own.shape[-1] != d_in or per_edge.shape[-1] != d_in:
+        raise ValueError(f"inputs have {own.shape[-1]} and {per_edge.shape[-1]} features, W expects {d_in}")
+    receivers = graph.receivers
+
+    def summed_fn(params, own, per_edge):
+        own_u = (own @ params["u"])[receivers]
+        if assignment == "paper":
+            logits = own_u + per_edge @ params["v"] + params["c"]
+        else:
+            logits = per_edge @ params["u"] - own_u + params["c"]
+        q = jax.nn.softmax(logits, axis=-1)
+        outer = (q[:, :, None] * per_edge[:, None, :]).reshape(per_edge.shape[0], -1)
+        aggregated = jax.ops.segment_sum(outer, receivers, num_segments=own.shape[0], indices_are_sorted=True)
+        return aggregated @ w.reshape(m * d_in, d_out)
+
+    summed = (jax.checkpoint(summed_fn) if checkpoint else summed_fn)(params, own, per_edge)
+    y = summed * graph.inv_support[:, None] + params["b"]
+    return jnp.where(graph.node_mask[:, None], y, 0.0)
+
+
 class FeaStConv(nn.Module):
     """Flax wrapper of :func:`feast` with the same initialisation and parameter names."""
 

@@ -25,9 +25,11 @@ import jax.numpy as jnp
 
 from jaxdenoise import feast as fst
 from jaxdenoise import frame as frames
+from jaxdenoise import local_frame
 from jaxdenoise.graph import Hierarchy, PaddedGraph
 
 N_LEVELS = 3
+FRAMES = frames.FRAMES + ("local",)
 
 
 @dataclass(frozen=True)
@@ -48,7 +50,10 @@ class UNetConfig:
       checkpoint: recompute each convolution's per-edge work in backward (less memory).
       frame: ``"none"`` (the paper: absolute coordinates) or ``"principal_axes"``: inputs are
         expressed in the principal-axis frame of the barycentres and the normals rotated back
-        (:mod:`jaxdenoise.frame`), which makes the network rotation-equivariant by construction.
+        (:mod:`jaxdenoise.frame`), which makes the network rotation-equivariant by construction;
+        or ``"local"``: the first convolution sees each neighbour in the frame of the face it is
+        aggregated into (:mod:`jaxdenoise.local_frame`), so every crease arrives in the same
+        orientation, and each face's normal is rotated back from its frame (not multi-scale).
       head_sees_normal: the level-0 head also gets each face's own input normal (a deviation from
         the paper, off by default). A FeaSt convolution averages over the face's whole
         neighbourhood (about 13 faces, the face itself among them), so otherwise a face's own
@@ -87,8 +92,10 @@ class UNetConfig:
             raise ValueError(f"widths needs {N_LEVELS} entries, got {self.widths}")
         if not self.assignment_init_std >= 0:
             raise ValueError(f"assignment_init_std must be >= 0, got {self.assignment_init_std}")
-        if self.frame not in frames.FRAMES:
-            raise ValueError(f"frame must be one of {frames.FRAMES}, got {self.frame!r}")
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
+        if self.frame == "local" and self.multi_scale:
+            raise ValueError("frame='local' gives the faces frames, not the coarse clusters: no multi_scale with it")
         fst._check(self.assignment, self.layout)
 
     def replace(self, **changes) -> "UNetConfig":
@@ -209,15 +216,24 @@ def apply(
         )
 
     act = lambda x: jax.nn.leaky_relu(x, slope)  # noqa: E731
+    rotation = None
     if config.frame == "principal_axes":
         axes = frames.principal_axes(features[:, 3:6], g0.node_mask)
         features = frames.to_frame(features, axes)
         back = lambda normals: frames.from_frame(normals, axes)  # noqa: E731
     else:
         back = lambda normals: normals  # noqa: E731
-    if not config.barycentre_features:
-        features = features.at[:, 3:6].set(0.0)
-    skip0 = act(conv("down0", features, g0))
+    if config.frame == "local":
+        rotation = local_frame.local_frames(features, g0)
+        features, per_edge = local_frame.edge_features(features, g0, rotation)
+        if not config.barycentre_features:
+            per_edge = per_edge.at[:, 3:6].set(0.0)
+        skip0 = act(fst.feast_edge_inputs(params["down0"], features, per_edge, g0, assignment=config.assignment,
+                                          checkpoint=config.checkpoint))
+    else:
+        if not config.barycentre_features:
+            features = features.at[:, 3:6].set(0.0)
+        skip0 = act(conv("down0", features, g0))
     skip1 = act(conv("down1", max_pool(skip0, c0, g1), g1))
     x2 = act(conv("bottom0", max_pool(skip1, c1, g2), g2))
     x2 = act(conv("bottom1", x2, g2))
@@ -232,6 +248,8 @@ def apply(
         normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope), 0.0)
     else:
         normals0 = jnp.where(g0.node_mask[rows][:, None], _head(params["head0"], x0[rows], slope), 0.0)
+    if rotation is not None:  # from each face's frame back to the input's coordinates
+        normals0 = local_frame.to_world(normals0, rotation if rows is None else rotation[rows])
     if not config.multi_scale:
         return back(normals0)
     normals1 = jnp.where(g1.node_mask[:, None], _head(params["head1"], x1, slope), 0.0)
