@@ -108,6 +108,7 @@ def bilateral_normals(
     sigma_spatial: float = 1.0,
     sigma_range: float = 0.35,
     normal_iterations: int = 10,
+    graph=None,
 ) -> np.ndarray:
     """``[F, 3]`` face normals after bilateral filtering (Zheng et al. 2011, local scheme).
 
@@ -115,11 +116,12 @@ def bilateral_normals(
     vertex with face i (the extended facet graph, i included), with Gaussians W_s of standard
     deviation ``sigma_spatial`` x the mean distance between the barycentres of adjacent faces, and
     W_r of standard deviation ``sigma_range`` (on |n_i - n_j|, in [0, 2]). Areas, barycentres and
-    W_s come from the input mesh and stay fixed; W_r follows the filtered normals.
+    W_s come from the input mesh and stay fixed; W_r follows the filtered normals. ``graph``: the
+    mesh's extended facet graph, where the caller has it already.
     """
     normals, areas = face_normals_and_areas(vertices, faces)
     centres = face_barycentres(vertices, faces)
-    graph = facet_graph(faces, kind="extended")
+    graph = facet_graph(faces, kind="extended") if graph is None else graph
     s, r = graph.senders.astype(np.int64), graph.receivers.astype(np.int64)
     distance2 = np.einsum("ij,ij->i", centres[s] - centres[r], centres[s] - centres[r])
     off = s != r

@@ -71,10 +71,18 @@ def n_params(d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper"
     return m * d_in * d_out + d_out + n_assign * m * d_in + m
 
 
+def he_std(d_in: int, m: int) -> float:
+    """The spread of each ``W_m`` that keeps a layer's output as large as its input through a
+    leaky ReLU (He et al. 2015) while the assignment is uniform: the layer then applies the mean
+    ``(1/M) sum_m W_m``, whose entries have variance ``std^2 / M``, and He asks ``2 / d_in``."""
+    return float((2.0 * m / d_in) ** 0.5)
+
+
 def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper",
-                assignment_std: float = WEIGHT_STD) -> dict:
-    """Layer parameters: weights ~ N(0, 0.05), biases (``b``, ``c``) ~ N(0, 0.01); the assignment
-    weights ``u`` and ``v`` ~ N(0, ``assignment_std``), 0.05 as the reference.
+                assignment_std: float = WEIGHT_STD, weight_std: float = WEIGHT_STD) -> dict:
+    """Layer parameters: weights ~ N(0, ``weight_std``) (0.05, as the reference), biases (``b``,
+    ``c``) ~ N(0, 0.01); the assignment weights ``u`` and ``v`` ~ N(0, ``assignment_std``), 0.05
+    as the reference.
 
     Returns ``{"W": [M, D, E], "b": [E], "u": [D, M], "c": [M]}`` plus ``"v": [D, M]`` for the
     ``"paper"`` assignment.
@@ -82,7 +90,7 @@ def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: A
     _check(assignment=assignment)
     k_w, k_b, k_u, k_v, k_c = jax.random.split(key, 5)
     params = {
-        "W": WEIGHT_STD * jax.random.normal(k_w, (m, d_in, d_out), jnp.float32),
+        "W": weight_std * jax.random.normal(k_w, (m, d_in, d_out), jnp.float32),
         "b": BIAS_STD * jax.random.normal(k_b, (d_out,), jnp.float32),
         "u": assignment_std * jax.random.normal(k_u, (d_in, m), jnp.float32),
         "c": BIAS_STD * jax.random.normal(k_c, (m,), jnp.float32),

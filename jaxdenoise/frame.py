@@ -43,9 +43,13 @@ def principal_axes(points: jnp.ndarray, mask: jnp.ndarray) -> jnp.ndarray:
     return jnp.stack([axes[0], axes[1], jnp.cross(axes[0], axes[1])])
 
 
-def to_frame(features: jnp.ndarray, axes: jnp.ndarray) -> jnp.ndarray:
-    """Normal (columns 0-2) and barycentre (3-5) of ``[n, >=6]`` features in the frame ``axes``."""
-    return jnp.concatenate([features[:, :3] @ axes.T, features[:, 3:6] @ axes.T, features[:, 6:]], axis=1)
+def to_frame(features: jnp.ndarray, axes: jnp.ndarray, extra_vectors: int = 0) -> jnp.ndarray:
+    """Normal (columns 0-2), barycentre (3-5) and ``extra_vectors`` more vectors (three columns
+    each from column 6, such as a prefiltered normal) of ``[n, >=6]`` features in the frame
+    ``axes``; any columns after those pass through."""
+    end = 6 + 3 * extra_vectors
+    vectors = [features[:, k:k + 3] @ axes.T for k in range(0, end, 3)]
+    return jnp.concatenate(vectors + [features[:, end:]], axis=1)
 
 
 def from_frame(vectors: jnp.ndarray, axes: jnp.ndarray) -> jnp.ndarray:

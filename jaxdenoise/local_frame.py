@@ -68,19 +68,24 @@ def neighbour_scale(centres: jnp.ndarray, graph: PaddedGraph) -> jnp.ndarray:
     return jnp.maximum(jnp.sum(jnp.where(real, lengths, 0.0)) / jnp.maximum(jnp.sum(real), 1), 1e-12)
 
 
-def edge_features(features: jnp.ndarray, graph: PaddedGraph, rotation: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+def edge_features(features: jnp.ndarray, graph: PaddedGraph, rotation: jnp.ndarray,
+                  extra_vectors: int = 0) -> tuple[jnp.ndarray, jnp.ndarray]:
     """``(own [n_pad, D], per_edge [n_edge_pad, D])``: each face's features in its own frame, and
-    each edge's sender seen in its receiver's frame (``x_ij`` of the module docstring). Columns
-    past the sixth (a boundary flag) pass through; padding rows and edges are zero."""
+    each edge's sender seen in its receiver's frame (``x_ij`` of the module docstring).
+    ``extra_vectors`` triples from column 6 (a prefiltered normal) turn like the normal; the
+    columns after them pass through. Padding rows and edges are zero."""
     s, r = graph.senders, graph.receivers
     scale = neighbour_scale(features[:, 3:6], graph)
     to_receiver = rotation[r]
-    normals = jnp.einsum("eab,eb->ea", to_receiver, features[s, :3])
-    offsets = jnp.einsum("eab,eb->ea", to_receiver, features[s, 3:6] - features[r, 3:6]) / scale
-    per_edge = jnp.concatenate([normals, offsets, features[s, 6:]], axis=1)
+    end = 6 + 3 * extra_vectors
+    directions = [k for k in range(0, end, 3) if k != 3]  # every vector but the barycentre
+    turned = {k: jnp.einsum("eab,eb->ea", to_receiver, features[s, k:k + 3]) for k in directions}
+    turned[3] = jnp.einsum("eab,eb->ea", to_receiver, features[s, 3:6] - features[r, 3:6]) / scale
+    per_edge = jnp.concatenate([turned[k] for k in range(0, end, 3)] + [features[s, end:]], axis=1)
     per_edge = jnp.where(graph.node_mask[r][:, None], per_edge, 0.0)
-    own = jnp.concatenate([jnp.einsum("nab,nb->na", rotation, features[:, :3]), jnp.zeros_like(features[:, 3:6]),
-                           features[:, 6:]], axis=1)
+    mine = {k: jnp.einsum("nab,nb->na", rotation, features[:, k:k + 3]) for k in directions}
+    mine[3] = jnp.zeros_like(features[:, 3:6])
+    own = jnp.concatenate([mine[k] for k in range(0, end, 3)] + [features[:, end:]], axis=1)
     return jnp.where(graph.node_mask[:, None], own, 0.0), per_edge
 
 

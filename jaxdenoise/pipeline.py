@@ -18,7 +18,7 @@ import jax
 import numpy as np
 import trimesh
 
-from jaxdenoise import coarsening, facet_graph, graph, mesh, patches, unet, vertex_update, weights
+from jaxdenoise import baselines, coarsening, facet_graph, graph, mesh, patches, unet, vertex_update, weights
 
 
 @dataclass(frozen=True)
@@ -45,14 +45,29 @@ class DenoiseOptions:
     seed: int = 0
 
 
-def face_features(vertices: np.ndarray, faces: np.ndarray, g) -> np.ndarray:
-    """Network inputs ``[n_face, 6]`` float32: unit normal then barycentre (paper 6.1).
+# The prefilter of UNetConfig(prefilter="bilateral"): bilateral normal filtering at the parameters
+# that bench_baselines tuned for n2 on the training meshes (n1 and n3 tuned to nearly the same:
+# benchmarks/results/baselines.md), so one setting serves every noise level.
+BILATERAL_PREFILTER = dict(sigma_spatial=1.0, sigma_range=0.6, normal_iterations=5)
+
+
+def face_features(vertices: np.ndarray, faces: np.ndarray, g, prefilter: str = "none") -> np.ndarray:
+    """Network inputs ``[n_face, 6]`` float32: unit normal then barycentre (paper 6.1); with
+    ``prefilter="bilateral"``, ``[n_face, 9]``: then the bilateral-filtered normal
+    (:data:`BILATERAL_PREFILTER`).
 
     ``vertices`` are normalised (centred, unit bounding-box diagonal); ``g`` is the facet graph,
     whose neighbours stand in for the normal of a zero-area face.
     """
+    if prefilter not in unet.PREFILTERS:
+        raise ValueError(f"prefilter must be one of {unet.PREFILTERS}, got {prefilter!r}")
     normals = mesh.filled_face_normals(vertices, faces, g.senders, g.receivers)
-    return np.concatenate([normals, mesh.face_barycentres(vertices, faces)], axis=1).astype(np.float32)
+    columns = [normals, mesh.face_barycentres(vertices, faces)]
+    if prefilter == "bilateral":
+        filtered = baselines.bilateral_normals(vertices, faces, graph=g, **BILATERAL_PREFILTER)
+        # A zero-area face keeps its zero normal through the filter: it takes its filled one.
+        columns.append(np.where(np.linalg.norm(filtered, axis=1, keepdims=True) > 0.5, filtered, normals))
+    return np.concatenate(columns, axis=1).astype(np.float32)
 
 
 def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | None:
@@ -96,8 +111,10 @@ class NetworkInputs(NamedTuple):
     hierarchy: graph.Hierarchy
 
 
-def network_inputs(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOptions | None = None) -> NetworkInputs:
-    """Preprocessing of one (sub)mesh: Morton order, Graclus hierarchy, features, padding.
+def network_inputs(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOptions | None = None,
+                   prefilter: str = "none") -> NetworkInputs:
+    """Preprocessing of one (sub)mesh: Morton order, Graclus hierarchy, features (with the
+    network's ``prefilter``, :func:`face_features`), padding.
 
     The network is equivariant to face order, so faces are visited along a Morton curve, which
     keeps graph neighbours close in memory (several times faster gathers on large meshes).
@@ -106,14 +123,14 @@ def network_inputs(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOpti
     order = mesh.morton_order(mesh.face_barycentres(vertices, faces))
     faces = faces[order]
     h = coarsening.mesh_hierarchy(vertices, faces, kind=options.graph_kind, seed=options.seed, levels=3, steps_per_level=2)
-    features = face_features(vertices, faces, h.graphs[0])
+    features = face_features(vertices, faces, h.graphs[0], prefilter)
     padded = graph.pad_hierarchy(h.graphs, h.clusters)
     return NetworkInputs(order, graph.pad_rows(features, padded.graphs[0].node_mask.shape[0]), padded)
 
 
 def _predict_one(params, config, vertices, faces, options: DenoiseOptions) -> np.ndarray:
     """Network normals ``[n_face, 3]`` for one (sub)mesh that fits in memory, in caller order."""
-    inputs = network_inputs(vertices, faces, options)
+    inputs = network_inputs(vertices, faces, options, config.prefilter)
     out = _apply(params, inputs.features, graph.to_device(inputs.hierarchy), config)
     normals = np.empty((len(faces), 3))
     normals[inputs.order] = np.asarray(out)[: len(faces)]
@@ -152,7 +169,7 @@ class MultiScaleNormals(NamedTuple):
 
 
 def _predict_one_multiscale(params, config, vertices, faces, options: DenoiseOptions) -> MultiScaleNormals:
-    inputs = network_inputs(vertices, faces, options)
+    inputs = network_inputs(vertices, faces, options, config.prefilter)
     outputs = _apply(params, inputs.features, graph.to_device(inputs.hierarchy), config)
     counts = [int(np.asarray(g.node_mask).sum()) for g in inputs.hierarchy.graphs]
     levels = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]

@@ -346,6 +346,7 @@ def make_example(
     source: str = "fresh",
     chamfer_points: int = 0,
     chamfer_target: str = "surface",
+    prefilter: str = "none",
 ) -> Example:
     """An :class:`Example` from noisy and clean positions sharing ``faces``.
 
@@ -354,7 +355,8 @@ def make_example(
     and, with ``chamfer_points > 0``, the points drawn on the clean surface of the same faces
     (in the noisy mesh's normalised frame) for :attr:`Example.unregistered`; with
     ``chamfer_target="vertices"`` the targets are instead the clean vertices of the same faces
-    (eq. 7-8's V), padded to a ladder bucket.
+    (eq. 7-8's V), padded to a ladder bucket. ``prefilter``: the network's
+    (:attr:`jaxdenoise.unet.UNetConfig.prefilter`), computed on the (sub)mesh as at inference.
     """
     clean_vertices = np.asarray(clean_vertices, dtype=np.float64)
     prepared = mesh.prepare(trimesh.Trimesh(vertices=noisy_vertices, faces=faces, process=False))
@@ -366,7 +368,7 @@ def make_example(
         clean_normals = clean_normals[face_ids]
         clean_faces = clean_faces[face_ids]
     # The same preprocessing as inference (Morton order, hierarchy, features, padding).
-    inputs = network_inputs(vertices, sub_faces, DenoiseOptions(graph_kind=graph_kind, seed=seed))
+    inputs = network_inputs(vertices, sub_faces, DenoiseOptions(graph_kind=graph_kind, seed=seed), prefilter)
     clean_normals = clean_normals[inputs.order]
     valid = np.flatnonzero(np.linalg.norm(clean_normals, axis=1) > 0).astype(np.int32)
     extra = None
@@ -439,7 +441,8 @@ class ExampleSource:
             g, matrix = self._adjacency(index)
             face_ids = patches.training_patch(g, config.patch_faces, rng, matrix)
         return make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, int(rng.integers(2**31)),
-                            m.name, level, source, _chamfer_points(config), config.chamfer_target)
+                            m.name, level, source, _chamfer_points(config), config.chamfer_target,
+                            config.network.prefilter)
 
 
 def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> list[Example]:
@@ -455,7 +458,8 @@ def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> 
                 g = facet_graph(m.faces, config.graph_kind)
                 face_ids = patches.training_patch(g, config.validation_patch_faces, rng)
             out.append(make_example(m.vertices + offset, m.vertices, m.faces, face_ids, config.graph_kind, 0,
-                                    m.name, level, "fresh", _chamfer_points(config), config.chamfer_target))
+                                    m.name, level, "fresh", _chamfer_points(config), config.chamfer_target,
+                                    config.network.prefilter))
     return out
 
 
@@ -479,15 +483,18 @@ def angle_degrees(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
     return jnp.degrees(jnp.arctan2(sine, cosine))
 
 
-def rotate_features(features: jnp.ndarray, rotation: jnp.ndarray) -> jnp.ndarray:
-    """Rotates the normal (columns 0-2) and barycentre (3-5) of ``[n, >=6]`` features by ``[3, 3]``."""
-    return frames.to_frame(features, rotation)
+def rotate_features(features: jnp.ndarray, rotation: jnp.ndarray, extra_vectors: int = 0) -> jnp.ndarray:
+    """Rotates the normal (columns 0-2), barycentre (3-5) and ``extra_vectors`` more vectors (a
+    prefiltered normal, :attr:`jaxdenoise.unet.UNetConfig.extra_vectors`) of ``[n, >=6]``
+    features by ``[3, 3]``."""
+    return frames.to_frame(features, rotation, extra_vectors)
 
 
 def loss_fn(params, features, hierarchy, rotation, rows, targets, weights, network: unet.UNetConfig):
     """Weighted mean angle (degrees) on the sampled ``rows [k]`` between the network's normals
     for the rotated input and the rotated ``targets [k, 3]``; ``weights [k]`` are 0 on filler rows."""
-    predicted = unet.apply(params, rotate_features(features, rotation), hierarchy, network, rows=rows)
+    predicted = unet.apply(params, rotate_features(features, rotation, network.extra_vectors), hierarchy, network,
+                           rows=rows)
     angles = angle_degrees(predicted, targets @ rotation.T)
     return jnp.sum(weights * angles) / jnp.maximum(jnp.sum(weights), 1.0)
 
@@ -503,7 +510,7 @@ def chamfer_loss_fn(params, features, hierarchy, rotation, data: Unregistered, s
     ``"chamfer"`` (eq. 6, ``iterations`` steps, the finest head) or ``"chamfer_multiscale"``
     (eq. 9-10, ``multiscale_iterations`` coarsest first, every head).
     """
-    predicted = unet.apply(params, rotate_features(features, rotation), hierarchy, network)
+    predicted = unet.apply(params, rotate_features(features, rotation, network.extra_vectors), hierarchy, network)
     vertices = data.vertices @ rotation.T
     points = data.target_points @ rotation.T
     key = None if seed is None else jax.random.key(seed)

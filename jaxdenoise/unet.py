@@ -30,6 +30,8 @@ from jaxdenoise.graph import Hierarchy, PaddedGraph
 
 N_LEVELS = 3
 FRAMES = frames.FRAMES + ("local",)
+PREFILTERS = ("none", "bilateral")
+WEIGHT_INITS = ("reference", "he")
 
 
 @dataclass(frozen=True)
@@ -71,6 +73,19 @@ class UNetConfig:
         False zeroes those three inputs after the frame is taken (which still uses them, as do
         the coarsening and the vertex update), so the network sees normals only and cannot tie a
         normal to a place on the training shapes.
+      prefilter: ``"none"`` (the paper) or ``"bilateral"``: each face's input also holds its
+        normal after bilateral normal filtering of the noisy mesh at fixed parameters
+        (:data:`jaxdenoise.pipeline.BILATERAL_PREFILTER`), as CNR (Wang et al. 2016) feeds its
+        regressor filtered normals; ``in_features`` is then 9. Why: the networks trained here
+        without it stay, to within 2-3 degrees, a one- or two-pass mean of the noisy normals
+        (``benchmarks/results/mean_filter.json``), which tuned bilateral filtering beats on
+        every CAD mesh.
+      weight_init: ``"reference"`` (every weight ~ N(0, 0.05), the authors') or ``"he"``: each
+        layer's weights scaled to its width (:func:`jaxdenoise.feast.he_std`; dense layers
+        N(0, 2 / d_in), the output layer N(0, 1 / d_in)), so that the signal keeps its size
+        down the U-Net. At 0.05 a 32-wide FeaSt layer with a near-uniform assignment shrinks its
+        input about tenfold, and at initialisation the coarse levels' gradients are 1e-5 of the
+        first layer's (``benchmarks/results/signal.json``).
     """
 
     m: int = 9
@@ -86,6 +101,8 @@ class UNetConfig:
     head_sees_normal: bool = False
     assignment_init_std: float = fst.WEIGHT_STD
     barycentre_features: bool = True
+    prefilter: str = "none"
+    weight_init: str = "reference"
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -94,9 +111,22 @@ class UNetConfig:
             raise ValueError(f"assignment_init_std must be >= 0, got {self.assignment_init_std}")
         if self.frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
+        if self.weight_init not in WEIGHT_INITS:
+            raise ValueError(f"weight_init must be one of {WEIGHT_INITS}, got {self.weight_init!r}")
+        if self.prefilter not in PREFILTERS:
+            raise ValueError(f"prefilter must be one of {PREFILTERS}, got {self.prefilter!r}")
+        if self.in_features < 6 + 3 * self.extra_vectors:
+            raise ValueError(f"prefilter={self.prefilter!r} adds {3 * self.extra_vectors} inputs to the 6 of "
+                             f"[normal, barycentre]: in_features must be at least {6 + 3 * self.extra_vectors}, "
+                             f"got {self.in_features}")
         if self.frame == "local" and self.multi_scale:
             raise ValueError("frame='local' gives the faces frames, not the coarse clusters: no multi_scale with it")
         fst._check(self.assignment, self.layout)
+
+    @property
+    def extra_vectors(self) -> int:
+        """Vector inputs after ``[normal, barycentre]`` (three columns each, rotated with them)."""
+        return 0 if self.prefilter == "none" else 1
 
     def replace(self, **changes) -> "UNetConfig":
         return dataclasses.replace(self, **changes)
@@ -134,10 +164,10 @@ def n_params(config: UNetConfig) -> int:
     return convs + heads
 
 
-def _dense_init(key, d_in, d_out):
+def _dense_init(key, d_in, d_out, std=fst.WEIGHT_STD):
     k_w, k_b = jax.random.split(key)
     return {
-        "w": fst.WEIGHT_STD * jax.random.normal(k_w, (d_in, d_out), jnp.float32),
+        "w": std * jax.random.normal(k_w, (d_in, d_out), jnp.float32),
         "b": fst.BIAS_STD * jax.random.normal(k_b, (d_out,), jnp.float32),
     }
 
@@ -148,13 +178,17 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     heads = head_inputs(config)
     keys = jax.random.split(key, len(convs) + 2 * len(heads))
     params = {}
+    he = config.weight_init == "he"
     for k, (name, (d_in, d_out)) in zip(keys, convs.items()):
-        params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment, config.assignment_init_std)
+        std = fst.he_std(d_in, config.m) if he else fst.WEIGHT_STD
+        params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment, config.assignment_init_std, std)
     head_keys = keys[len(convs):]
     for i, (name, d_in) in enumerate(heads.items()):
         params[name] = {
-            "hidden": _dense_init(head_keys[2 * i], d_in, config.head_width),
-            "out": _dense_init(head_keys[2 * i + 1], config.head_width, 3),
+            "hidden": _dense_init(head_keys[2 * i], d_in, config.head_width,
+                                  (2.0 / d_in) ** 0.5 if he else fst.WEIGHT_STD),
+            "out": _dense_init(head_keys[2 * i + 1], config.head_width, 3,
+                               (1.0 / config.head_width) ** 0.5 if he else fst.WEIGHT_STD),
         }
     return params
 
@@ -191,6 +225,7 @@ def apply(
     hierarchy: Hierarchy,
     config: UNetConfig = UNetConfig(),
     rows: jnp.ndarray | None = None,
+    taps: dict | None = None,
 ):
     """Denoised unit normals.
 
@@ -201,6 +236,8 @@ def apply(
       config: static options.
       rows: optional ``[k]`` int32 level-0 rows; the head then runs on those rows only (training
         on sampled faces) and the result is ``[k, 3]``. Ignored for the coarse heads.
+      taps: a dict that receives every convolution's output by name (for diagnostics such as
+        ``benchmarks/bench_signal.py``; outside jit).
 
     Returns:
       ``[n_node_pad, 3]`` (or ``[k, 3]``) unit normals, zero on padding rows; with
@@ -219,13 +256,13 @@ def apply(
     rotation = None
     if config.frame == "principal_axes":
         axes = frames.principal_axes(features[:, 3:6], g0.node_mask)
-        features = frames.to_frame(features, axes)
+        features = frames.to_frame(features, axes, config.extra_vectors)
         back = lambda normals: frames.from_frame(normals, axes)  # noqa: E731
     else:
         back = lambda normals: normals  # noqa: E731
     if config.frame == "local":
         rotation = local_frame.local_frames(features, g0)
-        features, per_edge = local_frame.edge_features(features, g0, rotation)
+        features, per_edge = local_frame.edge_features(features, g0, rotation, config.extra_vectors)
         if not config.barycentre_features:
             per_edge = per_edge.at[:, 3:6].set(0.0)
         skip0 = act(fst.feast_edge_inputs(params["down0"], features, per_edge, g0, assignment=config.assignment,
@@ -234,13 +271,15 @@ def apply(
         if not config.barycentre_features:
             features = features.at[:, 3:6].set(0.0)
         skip0 = act(conv("down0", features, g0))
-    skip1 = act(conv("down1", max_pool(skip0, c0, g1), g1))
-    x2 = act(conv("bottom0", max_pool(skip1, c1, g2), g2))
-    x2 = act(conv("bottom1", x2, g2))
-    x1 = conv("up1", unpool(x2, c1, g1), g1)
-    x1 = act(conv("fuse1", jnp.concatenate([x1, skip1], axis=-1), g1))
-    x0 = conv("up0", unpool(x1, c0, g0), g0)
-    x0 = act(conv("fuse0", jnp.concatenate([x0, skip0], axis=-1), g0))
+    taps = {} if taps is None else taps
+    taps["down0"] = skip0
+    taps["down1"] = skip1 = act(conv("down1", max_pool(skip0, c0, g1), g1))
+    taps["bottom0"] = x2 = act(conv("bottom0", max_pool(skip1, c1, g2), g2))
+    taps["bottom1"] = x2 = act(conv("bottom1", x2, g2))
+    taps["up1"] = x1 = conv("up1", unpool(x2, c1, g1), g1)
+    taps["fuse1"] = x1 = act(conv("fuse1", jnp.concatenate([x1, skip1], axis=-1), g1))
+    taps["up0"] = x0 = conv("up0", unpool(x1, c0, g0), g0)
+    taps["fuse0"] = x0 = act(conv("fuse0", jnp.concatenate([x0, skip0], axis=-1), g0))
 
     if config.head_sees_normal:  # appended last, so a head trained without it is the first rows
         x0 = jnp.concatenate([x0, features[:, :3]], axis=-1)

@@ -207,3 +207,23 @@ def test_without_barycentre_features_only_the_normals_and_the_frame_matter(spher
     # ... and it is not constant in the normals.
     flipped = features.at[:n_face, :3].multiply(-1.0)
     assert np.abs(np.asarray(apply_jit(params, flipped, hierarchy, blind)) - out["blind"][0]).max() > 1e-3
+
+
+def test_he_init_keeps_the_signal_down_the_u_net_and_the_reference_init_does_not(sphere):
+    features, hierarchy, _ = sphere
+    with pytest.raises(ValueError, match="weight_init"):
+        CONFIG.replace(weight_init="glorot")
+    coarse_rms = {}
+    for init in unet.WEIGHT_INITS:
+        config = CONFIG.replace(weight_init=init)
+        params = unet.init_params(jax.random.key(0), config)
+        if init == "he":
+            d_in = unet.conv_shapes(config)["bottom1"][0]
+            assert np.std(np.asarray(params["bottom1"]["W"])) == pytest.approx((2 * 9 / d_in) ** 0.5, rel=0.05)
+        taps = {}
+        unet.apply(params, features, hierarchy, config, taps=taps)
+        mask = np.asarray(hierarchy.graphs[2].node_mask)
+        coarse_rms[init] = float(np.sqrt(np.mean(np.asarray(taps["bottom1"])[mask] ** 2)))
+    input_rms = float(np.sqrt(np.mean(np.asarray(features)[np.asarray(hierarchy.graphs[0].node_mask)] ** 2)))
+    assert 0.1 * input_rms < coarse_rms["he"] < 10 * input_rms, (coarse_rms, input_rms)
+    assert coarse_rms["reference"] < 0.05 * input_rms, (coarse_rms, input_rms)
