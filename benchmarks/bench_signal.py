@@ -12,7 +12,10 @@ layer's width (``UNetConfig(weight_init="he")``), and any trained model given --
   gradient of every convolution's ``W``, relative to the first layer's.
 
 A U-Net whose coarse levels get 1e-5 of the first layer's gradient trains as its two level-0
-convolutions alone: a two-ring filter. Writes ``benchmarks/results/signal.json``.
+convolutions alone: a two-ring filter. For each trained model it also records, on one n1 draw
+of every test mesh, the raw-normal error with and without the coarse path (``up0``'s weights and
+bias set to zero, so that level 0 sees nothing from levels 1 and 2): how much the model uses it.
+Writes ``benchmarks/results/signal.json``.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import numpy as np
 
 from benchmarks.bench_quality import load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, write_results
-from jaxdenoise import graph, mesh, pipeline, train, unet
+from jaxdenoise import graph, mesh, metrics, pipeline, train, unet
 from jaxdenoise.datasets import CNRDataset
 
 LEVEL_OF = {"down0": 0, "down1": 1, "bottom0": 2, "bottom1": 2, "up1": 1, "fuse1": 1, "up0": 0, "fuse0": 0}
@@ -77,6 +80,21 @@ def main(argv=None) -> int:
                          "layer": name, "graph_level": LEVEL_OF[name], **common})
             line += f"  {name} {rms:.1e} (grad {relative:.0e})"
         print(line, flush=True)
+    for params, config, described, sha in networks:
+        if sha is None:
+            continue  # fresh networks: nothing learnt to cut
+        cut = {**params, "up0": {k: jnp.zeros_like(v) for k, v in params["up0"].items()}}
+        for name in sorted(test.originals):
+            case = next(iter(test.fresh_pairs("n1", seed=2000, draws=1, names=[name])))
+            truth = mesh.face_normals_and_areas(np.asarray(case.original.vertices), np.asarray(case.original.faces))[0]
+            given = mesh.prepare(case.noisy)
+            errors = {label: float(metrics.angular_errors_of_normals(
+                pipeline.predict_normals(given, p, config), truth).mean()) for label, p in (("whole", params), ("cut", cut))}
+            for label, value in errors.items():
+                rows.append({"metric": f"angular_error_raw_normals_{label}", "value": value, "unit": "deg",
+                             "mesh": name, "faces": given.n_faces, "level": "n1", "model": described, "sha256": sha})
+            print(f"{described}: {name:12s} n1 raw normals {errors['whole']:.2f}, coarse path cut {errors['cut']:.2f}",
+                  flush=True)
     path = write_results("signal", rows, {"input_rms": float(np.sqrt(np.mean(np.asarray(features)[: prepared.n_faces] ** 2)))})
     print(f"wrote {path}")
     return 0

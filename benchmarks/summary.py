@@ -8,6 +8,8 @@ from __future__ import annotations
 import json
 import sys
 
+import numpy as np
+
 from benchmarks.bench_quality import bars_table
 from benchmarks.common import REPO, RESULTS
 
@@ -154,7 +156,54 @@ def main() -> int:
                        f"{value['assignment_edges_max_q_above_half']:.1%} | "
                        f"{value['assignment_logit_std_over_m']:.3f} | {value['assignment_u_std']:.3f} |")
         out.append("")
-    for name in ("head_normal_vs_stage2", "sharp_vs_stage2", "assignment_spread_vs_paper"):
+    mean_filter = load("mean_filter")
+    if mean_filter:
+        out += ["## The models against plain neighbourhood means", "", header(mean_filter), "",
+                "Raw-normal error (degrees) of each model and of the best k-pass neighbourhood mean of the noisy "
+                "normals (k chosen per case with the ground truth), and the mean angle between the two.", "",
+                "| model | cases | model | best mean filter | model to filter | model, near creases | filter, near creases |",
+                "|---|---|---|---|---|---|---|"]
+        rows = mean_filter["rows"]
+        cases = list(dict.fromkeys((r["mesh"], r["level"]) for r in rows))
+        best = {}
+        for case in cases:
+            by_k = {r["passes"]: r["value"] for r in rows if (r["mesh"], r["level"]) == case
+                    and r["metric"] == "angular_error_mean_filter"}
+            k = min(by_k, key=by_k.get)
+            near = next(r["value"] for r in rows if (r["mesh"], r["level"]) == case and r.get("passes") == k
+                        and r["metric"] == "angular_error_mean_filter_near_creases")
+            best[case] = (by_k[k], near)
+        for model in dict.fromkeys(r["model"] for r in rows if "model" in r):
+            get = lambda metric: [r["value"] for r in rows if r.get("model") == model and r["metric"] == metric]  # noqa: E731
+            out.append(f"| {model} | {len(cases)} | {np.mean(get('angular_error_raw_normals')):.2f} | "
+                       f"{np.mean([b[0] for b in best.values()]):.2f} | {np.mean(get('angle_to_best_mean_filter')):.2f} | "
+                       f"{np.mean(get('angular_error_raw_normals_near_creases')):.2f} | "
+                       f"{np.mean([b[1] for b in best.values()]):.2f} |")
+        out.append("")
+    signal = load("signal")
+    if signal:
+        out += ["## Signal and gradient by layer", "", header(signal), "",
+                "Output RMS of each convolution / RMS of its weights' gradient relative to the first layer's.", "",
+                "| network | " + " | ".join(dict.fromkeys(r["layer"] for r in signal["rows"])) + " |",
+                "|---|" + "---|" * len(dict.fromkeys(r["layer"] for r in signal["rows"]))]
+        for model in dict.fromkeys(r["model"] for r in signal["rows"]):
+            cells = []
+            for layer in dict.fromkeys(r["layer"] for r in signal["rows"]):
+                value = {r["metric"]: r["value"] for r in signal["rows"] if r["model"] == model and r["layer"] == layer}
+                cells.append(f"{value['output_rms']:.1e} / {value['weight_gradient_rms_relative_to_down0']:.0e}")
+            out.append(f"| {model} | " + " | ".join(cells) + " |")
+        whole = [r for r in signal["rows"] if r["metric"] == "angular_error_raw_normals_whole"]
+        if whole:
+            out += ["", "Raw-normal error at n1 (degrees) of the whole model / with the coarse path cut (`up0` zeroed):", "",
+                    "| model | " + " | ".join(r["mesh"] for r in whole) + " |", "|---|" + "---|" * len(whole)]
+            cut = {(r["model"], r["mesh"]): r["value"] for r in signal["rows"]
+                   if r["metric"] == "angular_error_raw_normals_cut"}
+            for model in dict.fromkeys(r["model"] for r in whole):
+                out.append(f"| {model} | " + " | ".join(f"{r['value']:.2f} / {cut[(model, r['mesh'])]:.2f}"
+                                                      for r in whole if r["model"] == model) + " |")
+        out.append("")
+    for name in ("head_normal_vs_stage2", "sharp_vs_stage2", "assignment_spread_vs_paper", "assignment_ti_vs_paper",
+                 "local_frame_vs_paper", "bilateral_local_vs_local_frame", "he_init_vs_paper"):
         paired = load(name)
         if not paired:
             continue
