@@ -182,14 +182,15 @@ def main() -> int:
         out.append("")
     signal = load("signal")
     if signal:
+        layered = [r for r in signal["rows"] if "layer" in r]
         out += ["## Signal and gradient by layer", "", header(signal), "",
                 "Output RMS of each convolution / RMS of its weights' gradient relative to the first layer's.", "",
-                "| network | " + " | ".join(dict.fromkeys(r["layer"] for r in signal["rows"])) + " |",
-                "|---|" + "---|" * len(dict.fromkeys(r["layer"] for r in signal["rows"]))]
-        for model in dict.fromkeys(r["model"] for r in signal["rows"]):
+                "| network | " + " | ".join(dict.fromkeys(r["layer"] for r in layered)) + " |",
+                "|---|" + "---|" * len(dict.fromkeys(r["layer"] for r in layered))]
+        for model in dict.fromkeys(r["model"] for r in layered):
             cells = []
-            for layer in dict.fromkeys(r["layer"] for r in signal["rows"]):
-                value = {r["metric"]: r["value"] for r in signal["rows"] if r["model"] == model and r["layer"] == layer}
+            for layer in dict.fromkeys(r["layer"] for r in layered):
+                value = {r["metric"]: r["value"] for r in layered if r["model"] == model and r["layer"] == layer}
                 cells.append(f"{value['output_rms']:.1e} / {value['weight_gradient_rms_relative_to_down0']:.0e}")
             out.append(f"| {model} | " + " | ".join(cells) + " |")
         whole = [r for r in signal["rows"] if r["metric"] == "angular_error_raw_normals_whole"]
