@@ -79,6 +79,11 @@ class TrainConfig:
       noise_kind: the model of fresh noise (:func:`jaxdenoise.noise.displacements`).
       pool_size: examples kept ready (see the module docstring).
       refresh_every: steps between two rebuilt pool slots.
+      accumulate: examples whose gradients are averaged into one Adam update
+        (``optax.MultiSteps``); a step is still one example, so ``steps`` counts examples and
+        the run makes ``steps / accumulate`` updates (a cosine schedule spans those). The paper
+        updates after every example; one mesh per update makes the gradient as noisy as the
+        meshes differ.
       validation_every: steps between two validations (0: only at the end).
       validation_patch_faces: validation meshes above this size are cut to one fixed patch.
       checkpoint_every_s: seconds between two checkpoints (and one at the end).
@@ -126,6 +131,7 @@ class TrainConfig:
     noise_kind: str = "normal"
     pool_size: int = 8
     refresh_every: int = 1
+    accumulate: int = 1
     validation_every: int = 500
     validation_patch_faces: int = 20_000
     checkpoint_every_s: float = 300.0
@@ -144,6 +150,8 @@ class TrainConfig:
     implicit_strength: float = implicit_update.DEFAULT_STRENGTH
 
     def __post_init__(self):
+        if self.accumulate < 1:
+            raise ValueError(f"accumulate must be at least 1 example per update, got {self.accumulate}")
         if self.chamfer_target not in ("surface", "vertices"):
             raise ValueError(f"chamfer_target must be 'surface' or 'vertices', got {self.chamfer_target!r}")
         if self.schedule not in ("constant", "cosine"):
@@ -547,15 +555,19 @@ def train_step_for(config: TrainConfig) -> Callable:
 
 
 def _schedule_key(config: TrainConfig) -> tuple:
-    return (config.learning_rate, config.schedule, config.steps if config.schedule != "constant" else None,
-            config.final_learning_rate_fraction)
+    updates = max(1, config.steps // config.accumulate)
+    return (config.learning_rate, config.schedule, updates if config.schedule != "constant" else None,
+            config.final_learning_rate_fraction, config.accumulate)
 
 
 def _optimizer_of_key(key: tuple) -> optax.GradientTransformation:
-    learning_rate, schedule, steps, fraction = key
+    learning_rate, schedule, updates, fraction, accumulate = key
     if schedule == "constant":
-        return optax.adam(learning_rate)
-    return optax.adam(optax.cosine_decay_schedule(learning_rate, steps, alpha=fraction))
+        adam = optax.adam(learning_rate)
+    else:
+        adam = optax.adam(optax.cosine_decay_schedule(learning_rate, updates, alpha=fraction))
+    # MultiSteps averages the gradients of `accumulate` calls and applies one update on the last.
+    return adam if accumulate == 1 else optax.MultiSteps(adam, every_k_schedule=accumulate)
 
 
 @functools.lru_cache(maxsize=8)

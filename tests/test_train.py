@@ -233,3 +233,40 @@ def test_sharp_fraction_draws_that_share_of_the_loss_rows_among_sharp_faces():
         train.TrainConfig(sharp_fraction=1.5)
     with pytest.raises(ValueError, match="sharp_angle"):
         train.TrainConfig(sharp_angle=-5.0)
+
+
+def test_accumulated_steps_update_every_k_examples_with_the_mean_gradient_and_resume_exactly(ico, tmp_path):
+    with pytest.raises(ValueError, match="accumulate"):
+        train.TrainConfig(accumulate=0)
+    config = _tiny_config(steps=4, accumulate=2)
+    whole = train.train(config, [ico], workdir=tmp_path / "whole", stream=io.StringIO())
+    after_one = train.train(config.replace(steps=1), [ico], stream=io.StringIO())
+    start = train.init_state(config).params
+    # After one example nothing has moved; the update comes with the second.
+    for a, b in zip(jax.tree_util.tree_leaves(start), jax.tree_util.tree_leaves(after_one.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    after_two = train.train(config.replace(steps=2), [ico], stream=io.StringIO())
+    assert any(not np.array_equal(np.asarray(a), np.asarray(b)) for a, b in
+               zip(jax.tree_util.tree_leaves(start), jax.tree_util.tree_leaves(after_two.params)))
+    # That update is Adam's first step on the mean of the two examples' gradients: a step of
+    # about the learning rate on every weight, whose sign is that of the mean gradient.
+    source = train.ExampleSource([ico], config)
+    pool = train.ExamplePool(source, config)
+    state = train.init_state(config)
+    rng = state.rng
+    grads = []
+    for step in range(2):
+        pool.advance(step)
+        example = pool.slots[int(rng.integers(config.pool_size))]
+        args = train.step_arguments(example, config, rng)
+        grads.append(jax.grad(train.loss_fn)(start, *args, config.network))
+    mean = jax.tree_util.tree_map(lambda a, b: (a + b) / 2, *grads)
+    moved = jax.tree_util.tree_map(lambda a, b: b - a, start, after_two.params)
+    w_mean, w_moved = np.asarray(mean["down0"]["W"]).ravel(), np.asarray(moved["down0"]["W"]).ravel()
+    strong = np.abs(w_mean) > 1e-3 * np.abs(w_mean).max()
+    assert (np.sign(w_moved[strong]) == -np.sign(w_mean[strong])).mean() > 0.99
+    # Split in the middle of an accumulation, the run resumes to the same parameters.
+    train.train(config.replace(steps=3), [ico], workdir=tmp_path / "split", stream=io.StringIO())
+    resumed = train.train(config, [ico], workdir=tmp_path / "split", stream=io.StringIO())
+    for a, b in zip(jax.tree_util.tree_leaves(whole.params), jax.tree_util.tree_leaves(resumed.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
