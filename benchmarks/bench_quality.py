@@ -98,6 +98,8 @@ def main(argv=None) -> int:
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
+    parser.add_argument("--name", default="quality",
+                        help="results in benchmarks/results/NAME.json and NAME.md (a candidate model: not 'quality')")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
     if root is None:
@@ -152,9 +154,9 @@ def main(argv=None) -> int:
     rows += bars(rows, names)
     extra = {"model": described, "sha256": digest, "network": {k: v for k, v in config.__dict__.items()},
              "draws": args.draws}
-    path = write_results("quality", rows, extra)
-    (RESULTS / "quality.md").write_text(markdown(rows, described))
-    print(f"wrote {path} and {RESULTS / 'quality.md'}")
+    path = write_results(args.name, rows, extra)
+    (RESULTS / f"{args.name}.md").write_text(markdown(rows, described))
+    print(f"wrote {path} and {RESULTS / (args.name + '.md')}")
     return 0
 
 
