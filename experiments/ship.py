@@ -24,16 +24,19 @@ from jaxdenoise import train, weights
 
 PACKAGE_WEIGHTS = Path(__file__).resolve().parent.parent / "jaxdenoise" / "weights"
 QUALITY = Path(__file__).resolve().parent.parent / "benchmarks" / "results" / "quality.json"
-STAGES = Path(__file__).resolve().parent / "checkpoints" / "shipped" / "stages.json"
+CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
+# The stages behind the bundled weights; an older lineage stays in checkpoints/shipped/stages.json.
+STAGES = CHECKPOINTS / "he_init" / "stages.json"
 
 
 def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def ship(checkpoint: Path) -> Path:
+def ship(checkpoint: Path, stages: Path = STAGES) -> Path:
     """Writes the checkpoint's parameters and network configuration as the bundled model, and
-    ``provenance.json`` beside it (the training configuration and history summary)."""
+    ``provenance.json`` beside it (the training configuration, history summary and the file that
+    lists the training stages, ``stages``)."""
     run = train.saved_run(serialization.msgpack_restore(checkpoint.read_bytes()))
     path = weights.save_model(PACKAGE_WEIGHTS / weights.BUNDLED, run.params, run.network)
     validation = [(h["step"], h["validation"]) for h in run.history if "validation" in h]
@@ -43,6 +46,7 @@ def ship(checkpoint: Path) -> Path:
         "training": run.config,
         "validation_by_step": validation,
         "sha256": sha256(path),
+        "stages": str(stages.resolve().relative_to(CHECKPOINTS.parent.parent)),
     }
     (PACKAGE_WEIGHTS / "provenance.json").write_text(json.dumps(provenance, indent=1) + "\n")
     return path
@@ -52,7 +56,9 @@ def card() -> str:
     provenance = json.loads((PACKAGE_WEIGHTS / "provenance.json").read_text())
     training = provenance["training"]
     model_sha = sha256(PACKAGE_WEIGHTS / weights.BUNDLED)
-    stages = json.loads(STAGES.read_text())["stages"]
+    stages_file = CHECKPOINTS.parent.parent / provenance.get("stages", "experiments/checkpoints/shipped/stages.json")
+    listed = json.loads(stages_file.read_text())
+    stages = listed["stages"]
     lines = [
         "# The shipped model", "",
         "`model.msgpack`: the parameters and the network configuration of jaxdenoise's default model "
@@ -64,9 +70,9 @@ def card() -> str:
         "validation by a seeded draw: cad, casting, sheep. No test mesh was ever trained on.",
         f"- Run: Adam {training['learning_rate']}, {training['patch_faces']}-face breadth-first patches, "
         f"{training['sampled_faces']} sampled faces per step, a fresh random rotation per step, the L1 angle loss; "
-        f"in {len(stages)} stages on the 2-core CPU ({sum(s['steps'] for s in stages):,} steps in all), each "
-        "starting from the parameters of the one before (`experiments/checkpoints/shipped/stages.json`; stage 0 "
-        "is the `paper` run, and stage N's parameters are `stageN.msgpack`):",
+        f"in {len(stages)} stage{'s' if len(stages) > 1 else ''} on the 2-core CPU "
+        f"({sum(s['steps'] for s in stages):,} steps in all; "
+        f"`{stages_file.relative_to(CHECKPOINTS.parent.parent)}`: {listed['about']}):",
     ]
     lines += [f"  {i}. {s['steps']:,} steps, config `{s['config']}`: {s['what']} (`{s['parameters']}`)."
               for i, s in enumerate(stages)]
@@ -75,7 +81,10 @@ def card() -> str:
         "principal-axis frame of each (sub)mesh (`jaxdenoise.frame`), which makes the network "
         "rotation-equivariant by construction."
         + (" `head_sees_normal: true` gives the level-0 head each face's own input normal besides the U-Net's "
-           "features (`jaxdenoise.unet.UNetConfig`)." if training["network"].get("head_sees_normal") else ""),
+           "features (`jaxdenoise.unet.UNetConfig`)." if training["network"].get("head_sees_normal") else "")
+        + (" `weight_init: he` scales each layer's initial weights to its width, so that the coarse levels "
+           "get gradient from the start (`benchmarks/results/signal.json`)."
+           if training["network"].get("weight_init") == "he" else ""),
         "- Validation (mean angle of the raw normals on the held-back meshes, degrees, by step): "
         + ", ".join(f"{s}: {v:.2f}" for s, v in provenance["validation_by_step"]) + ".",
         f"- SHA-256 of `model.msgpack`: `{model_sha}`.", "",
@@ -94,14 +103,14 @@ def card() -> str:
               "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on average. Its "
               "median error per face is near bilateral's (`quality.md`), but it leaves many more faces off by over "
               "10 degrees: it rounds sharp edges. Given a clean CAD test mesh (joint, part_Lp, sharp_sphere), its "
-              "normals are 16-21 degrees off on the faces next to a crease and 2-3 degrees off elsewhere (`benchmarks/results/clean_input.json`).",
-              "- Its FeaSt convolutions barely use their assignment weights: the largest of the 9 weights of the "
-              "first layer averages 0.17 per edge (uniform: 0.11; `benchmarks/results/assignment.json`), so each "
-              "convolution is close to a plain mean over the neighbourhood, which cannot tell the sides of a "
-              "crease apart. The weights start at the reference's spread of 0.05 and have barely moved in 11,040 "
-              "steps. Started at a spread of 1.0 they stay discriminative, but the training loss is only "
-              "0.03-0.05 degrees lower after 2,000 steps (`benchmarks/results/assignment_spread_vs_paper.json`), "
-              "so this is a symptom more than the cause.",
+              "normals are 15-19 degrees off on the faces next to a crease and 2.5-3.1 degrees off elsewhere "
+              "(`benchmarks/results/clean_input.json`).",
+              "- It is a short run: 2,000 steps at a constant learning rate, from scratch. The models trained before "
+              "it from the reference's initialisation (every weight N(0, 0.05)) stayed, whatever else changed, "
+              "within 2-3 degrees of a plain neighbourhood mean of the noisy normals "
+              "(`benchmarks/results/mean_filter.json`), their coarse levels starved of gradient "
+              "(`benchmarks/results/signal.json`); this one, initialised to each layer's width, was still "
+              "improving when it stopped (`benchmarks/results/he_init_vs_paper.json`).",
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"
@@ -111,11 +120,12 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("checkpoint", type=Path, nargs="?", help="a training checkpoint to ship")
     parser.add_argument("--card", action="store_true", help="only rewrite the model card")
+    parser.add_argument("--stages", type=Path, default=STAGES, help=f"the training stages behind it (default {STAGES})")
     args = parser.parse_args(argv)
     if not args.card:
         if args.checkpoint is None:
             parser.error("give a checkpoint, or --card")
-        print(f"wrote {ship(args.checkpoint)}")
+        print(f"wrote {ship(args.checkpoint, args.stages)}")
     (PACKAGE_WEIGHTS / "MODEL_CARD.md").write_text(card())
     print(f"wrote {PACKAGE_WEIGHTS / 'MODEL_CARD.md'}")
     return 0
