@@ -76,3 +76,19 @@ def mesh_inputs(mesh: trimesh.Trimesh, spatial_order: bool = False):
 def icosphere_inputs(subdivisions: int = 2):
     """:func:`mesh_inputs` of a trimesh icosphere (20 * 4**subdivisions faces)."""
     return mesh_inputs(trimesh.creation.icosphere(subdivisions=subdivisions))
+
+
+def fixed_objective_losses(run, example, steps: int) -> list[float]:
+    """The losses of ``steps`` training steps of ``run`` (a ``TrainConfig``) from its fresh
+    parameters, all on one example with the same rotation and loss faces: a fixed objective,
+    which a working step must lower."""
+    from jaxdenoise import train  # here, so that the helpers above import without the training code
+
+    state = train.init_state(run)
+    step = train.train_step_for(run)
+    args = train.step_arguments(example, run, np.random.default_rng(0))
+    params, opt_state, losses = state.params, state.opt_state, []
+    for _ in range(steps):
+        params, opt_state, loss = step(params, opt_state, *args)
+        losses.append(float(loss))
+    return losses

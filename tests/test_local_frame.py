@@ -9,6 +9,7 @@ import pytest
 import trimesh
 
 from jaxdenoise import feast, local_frame, train, unet
+from tests.helpers import fixed_objective_losses
 from tests.test_frame import TINY, _example
 
 
@@ -77,12 +78,6 @@ def test_a_local_frame_step_lowers_the_loss():
     rng = np.random.default_rng(0)
     noisy = np.asarray(mesh.vertices) + 0.01 * rng.normal(size=mesh.vertices.shape)
     example = train.make_example(noisy, np.asarray(mesh.vertices), np.asarray(mesh.faces))
-    config = train.TrainConfig(network=TINY.replace(frame="local"), sampled_faces=256)
-    state = train.init_state(config)
-    step = train.train_step_for(config)
-    args = train.step_arguments(example, config, np.random.default_rng(0))
-    params, opt_state, losses = state.params, state.opt_state, []
-    for _ in range(25):
-        params, opt_state, loss = step(params, opt_state, *args)
-        losses.append(float(loss))
+    losses = fixed_objective_losses(train.TrainConfig(network=TINY.replace(frame="local"), sampled_faces=256),
+                                    example, 25)
     assert losses[-1] < 0.7 * losses[0], losses

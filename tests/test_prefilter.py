@@ -8,6 +8,7 @@ import pytest
 import trimesh
 
 from jaxdenoise import baselines, facet_graph, mesh, pipeline, train, unet
+from tests.helpers import fixed_objective_losses
 from tests.test_frame import TINY
 
 PREFILTERED = TINY.replace(prefilter="bilateral", in_features=9)
@@ -74,13 +75,6 @@ def test_denoise_and_a_training_step_with_the_prefilter():
     params = unet.init_params(jax.random.key(0), config)
     out = pipeline.denoise(trimesh.Trimesh(noisy, faces, process=False), params, config)
     assert out.faces.shape == faces.shape and np.isfinite(out.vertices).all()
-    run = train.TrainConfig(network=config, sampled_faces=256)
     example = train.make_example(noisy, clean, faces, prefilter="bilateral")
-    state = train.init_state(run)
-    step = train.train_step_for(run)
-    args = train.step_arguments(example, run, np.random.default_rng(0))
-    params, opt_state, losses = state.params, state.opt_state, []
-    for _ in range(20):
-        params, opt_state, loss = step(params, opt_state, *args)
-        losses.append(float(loss))
+    losses = fixed_objective_losses(train.TrainConfig(network=config, sampled_faces=256), example, 20)
     assert losses[-1] < 0.7 * losses[0], losses
