@@ -56,8 +56,12 @@ def main(argv=None) -> int:
         networks.append((params, config, described, model_sha256(path)))
     rows = []
     rng = np.random.default_rng(0)
+    inputs_of = {}  # the hierarchy and features once per prefilter, not once per network
     for params, config, described, sha in networks:
-        inputs = pipeline.network_inputs(prepared.vertices, prepared.faces, prefilter=config.prefilter)
+        if config.prefilter not in inputs_of:
+            inputs_of[config.prefilter] = pipeline.network_inputs(prepared.vertices, prepared.faces,
+                                                                  prefilter=config.prefilter)
+        inputs = inputs_of[config.prefilter]
         hierarchy = graph.to_device(inputs.hierarchy)
         features = jnp.asarray(inputs.features)
         taps: dict = {}
@@ -95,7 +99,8 @@ def main(argv=None) -> int:
                              "mesh": name, "faces": given.n_faces, "level": "n1", "model": described, "sha256": sha})
             print(f"{described}: {name:12s} n1 raw normals {errors['whole']:.2f}, coarse path cut {errors['cut']:.2f}",
                   flush=True)
-    path = write_results("signal", rows, {"input_rms": float(np.sqrt(np.mean(np.asarray(features)[: prepared.n_faces] ** 2)))})
+    plain = inputs_of["none"].features[: prepared.n_faces]  # the fresh networks' inputs: normal and barycentre
+    path = write_results("signal", rows, {"input_rms": float(np.sqrt(np.mean(plain ** 2)))})
     print(f"wrote {path}")
     return 0
 

@@ -138,6 +138,9 @@ class CNRDataset:
             yield self[i]
 
     def load_original(self, name: str) -> trimesh.Trimesh:
+        if name not in self.originals:
+            raise ValueError(f"no original named {name!r} in this split; it has {len(self.originals)}: "
+                             f"{', '.join(sorted(self.originals))}")
         return load_mesh(self.originals[name])
 
     def fresh_pairs(self, level: str | float = "n2", seed: int = 0, draws: int = 1, kind: str = "normal",

@@ -83,9 +83,10 @@ class UNetConfig:
       weight_init: ``"reference"`` (every weight ~ N(0, 0.05), the authors') or ``"he"``: each
         layer's weights scaled to its width (:func:`jaxdenoise.feast.he_std`; dense layers
         N(0, 2 / d_in), the output layer N(0, 1 / d_in)), so that the signal keeps its size
-        down the U-Net. At 0.05 a 32-wide FeaSt layer with a near-uniform assignment shrinks its
-        input about tenfold, and at initialisation the coarse levels' gradients are 1e-5 of the
-        first layer's (``benchmarks/results/signal.json``).
+        down the U-Net. At 0.05 the first FeaSt layer already shrinks the signal about thirtyfold
+        (RMS 0.42 in, 0.013 out: the size of its N(0, 0.01) biases), every later layer's output
+        stays at that bias level, and at initialisation the coarse levels' gradients are 1e-6 to
+        1e-4 of the first layer's (``benchmarks/results/signal.json``).
     """
 
     m: int = 9

@@ -40,6 +40,9 @@ def test_reader_on_a_tmp_layout(tmp_path):
     np.testing.assert_array_equal(fresh[1].noisy.vertices, again[1].noisy.vertices)
     with pytest.raises(MeshError):
         check_same_faces(trimesh.creation.icosphere(1), sphere)
+    # A misspelt mesh name (benchmarks' --test-meshes, --mesh) names what the split has.
+    with pytest.raises(ValueError, match="no original named 'bal'.*ball"):
+        list(data.fresh_pairs("n2", names=["bal"]))
 
 
 @pytest.mark.skipif(MESHES is None, reason="shared meshes not found (set JAXDENOISE_MESHES)")

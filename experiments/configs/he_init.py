@@ -2,9 +2,9 @@
 examples and loss faces at every step) with every layer's weights initialised to its width
 (``UNetConfig(weight_init="he")``) instead of N(0, 0.05).
 
-Why: at N(0, 0.05) each FeaSt layer with a near-uniform assignment shrinks its input about
-tenfold, so at initialisation the coarse levels see almost nothing and get gradients 1e-5 of the
-first layer's (``benchmarks/results/signal.json``): the U-Net is then in effect its two level-0
+Why: at N(0, 0.05) the first FeaSt layer already shrinks the signal about thirtyfold, to the size
+of the biases, so at initialisation the coarse levels see almost nothing and get gradients 1e-6
+to 1e-4 of the first layer's (``benchmarks/results/signal.json``): the U-Net is then in effect its two level-0
 convolutions, a two-ring filter, and every arm so far has ended as a plain neighbourhood mean.
 """
 
