@@ -88,7 +88,11 @@ class TrainConfig:
       validation_patch_faces: validation meshes above this size are cut to one fixed patch.
       checkpoint_every_s: seconds between two checkpoints (and one at the end).
       log_every: steps between two progress lines when stdout is not a terminal.
-      seed: seeds the initial parameters, every example and every step.
+      seed: seeds the initial parameters, every example and every step, and (through
+        ``split_validation``) which meshes are held back.
+      example_seed: seeds the examples and the steps instead of ``seed`` where given. A later
+        stage started from an earlier one's parameters sets it, so that it sees new patches,
+        noise, rotations and loss faces while ``seed`` keeps the same validation meshes.
       graph_kind: ``"extended"`` (paper 5.1) or ``"dual"``.
       network: the U-Net's configuration.
       loss: ``"angle"`` (paper 6.2, registered data), ``"chamfer"`` (paper 6.4: the Chamfer
@@ -137,6 +141,7 @@ class TrainConfig:
     checkpoint_every_s: float = 300.0
     log_every: int = 25
     seed: int = 0
+    example_seed: int | None = None
     graph_kind: str = "extended"
     network: unet.UNetConfig = unet.UNetConfig()
     loss: str = "angle"
@@ -175,6 +180,11 @@ class TrainConfig:
     def unregistered(self) -> bool:
         """Whether the loss is a Chamfer distance (the examples then carry the arrays it needs)."""
         return self.loss != "angle"
+
+    @property
+    def steps_seed(self) -> int:
+        """The seed of the examples and of every step's rotation and loss faces."""
+        return self.seed if self.example_seed is None else self.example_seed
 
     def replace(self, **changes) -> "TrainConfig":
         return dataclasses.replace(self, **changes)
@@ -410,7 +420,7 @@ def crease_angles(normals: np.ndarray, g: graph.PaddedGraph) -> np.ndarray:
 
 
 class ExampleSource:
-    """Builds example ``k`` of a run deterministically from ``(config.seed, k)``.
+    """Builds example ``k`` of a run deterministically from ``(config.steps_seed, k)``.
 
     Meshes are drawn in proportion to ``max(1, n_faces / patch_faces)`` (a large mesh gives as
     many patches as it holds, paper 6.2), the level uniformly from ``config.levels``, then a real
@@ -435,7 +445,7 @@ class ExampleSource:
 
     def build(self, k: int) -> Example:
         config = self.config
-        rng = np.random.default_rng([config.seed, 7, k])
+        rng = np.random.default_rng([config.steps_seed, 7, k])
         index = int(rng.choice(len(self.meshes), p=self.probabilities))
         m = self.meshes[index]
         level = config.levels[int(rng.integers(len(config.levels)))]
@@ -708,7 +718,7 @@ class TrainState:
 def init_state(config: TrainConfig, optimizer: optax.GradientTransformation | None = None) -> TrainState:
     optimizer = make_optimizer(config) if optimizer is None else optimizer
     params = unet.init_params(jax.random.key(config.seed), config.network)
-    return TrainState(params, optimizer.init(params), 0, np.random.default_rng([config.seed, 5]))
+    return TrainState(params, optimizer.init(params), 0, np.random.default_rng([config.steps_seed, 5]))
 
 
 def params_to_bytes(params: dict) -> bytes:

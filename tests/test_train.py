@@ -270,3 +270,19 @@ def test_accumulated_steps_update_every_k_examples_with_the_mean_gradient_and_re
     resumed = train.train(config, [ico], workdir=tmp_path / "split", stream=io.StringIO())
     for a, b in zip(jax.tree_util.tree_leaves(whole.params), jax.tree_util.tree_leaves(resumed.params)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_example_seed_draws_new_examples_but_keeps_the_validation_draws(ico):
+    base = _tiny_config(seed=3)
+    features = lambda config, k: train.ExampleSource([ico], config).build(k).features
+    # Unset, or equal to the seed, it changes nothing; another value gives other noise.
+    np.testing.assert_array_equal(features(base, 0), features(base.replace(example_seed=3), 0))
+    assert not np.allclose(features(base, 0), features(base.replace(example_seed=4), 0))
+    # The step's random state (rotations, loss faces) follows it too, the initial parameters do not.
+    assert train.init_state(base).rng.integers(2**31) != train.init_state(base.replace(example_seed=4)).rng.integers(2**31)
+    for a, b in zip(jax.tree_util.tree_leaves(train.init_state(base).params),
+                    jax.tree_util.tree_leaves(train.init_state(base.replace(example_seed=4)).params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # Validation examples depend on ``seed`` alone, so a later stage's validations compare.
+    for a, b in zip(train.validation_examples([ico], base), train.validation_examples([ico], base.replace(example_seed=4))):
+        np.testing.assert_array_equal(a.features, b.features)
