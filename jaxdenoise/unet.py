@@ -32,6 +32,7 @@ N_LEVELS = 3
 FRAMES = frames.FRAMES + ("local",)
 PREFILTERS = ("none", "bilateral")
 WEIGHT_INITS = ("reference", "he")
+COARSE_HEADS = ("direct", "residual")
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,15 @@ class UNetConfig:
         (RMS 0.42 in, 0.013 out: the size of its N(0, 0.01) biases), every later layer's output
         stays at that bias level, and at initialisation the coarse levels' gradients are 1e-6 to
         1e-4 of the first layer's (``benchmarks/results/signal.json``).
+      coarse_heads: how the multi-scale heads of levels 1 and 2 give their normals: ``"direct"``
+        (the paper: each head's output, normalised) or ``"residual"``: the normalised mean of the
+        finer level's normals over the cluster plus the head's output, the head's last layer
+        starting at zero. Why: a fresh direct head starts from random normals, and eq. 10 spends
+        80 + 20 of its 120 iterations on them; the residual heads start exactly at the pooled
+        fine normals, which (with the clean mesh's own normals) leave the update 2-7 times
+        further from the surface than the single-scale update
+        (``benchmarks/results/multiscale_pooled_clean.json``), so training has a known,
+        reasonable start and only learns a correction.
     """
 
     m: int = 9
@@ -104,6 +114,7 @@ class UNetConfig:
     barycentre_features: bool = True
     prefilter: str = "none"
     weight_init: str = "reference"
+    coarse_heads: str = "direct"
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -114,6 +125,8 @@ class UNetConfig:
             raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
         if self.weight_init not in WEIGHT_INITS:
             raise ValueError(f"weight_init must be one of {WEIGHT_INITS}, got {self.weight_init!r}")
+        if self.coarse_heads not in COARSE_HEADS:
+            raise ValueError(f"coarse_heads must be one of {COARSE_HEADS}, got {self.coarse_heads!r}")
         if self.prefilter not in PREFILTERS:
             raise ValueError(f"prefilter must be one of {PREFILTERS}, got {self.prefilter!r}")
         if self.in_features < 6 + 3 * self.extra_vectors:
@@ -191,6 +204,8 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
             "out": _dense_init(head_keys[2 * i + 1], config.head_width, 3,
                                (1.0 / config.head_width) ** 0.5 if he else fst.WEIGHT_STD),
         }
+        if name != "head0" and config.coarse_heads == "residual":  # starts at the pooled normals
+            params[name]["out"] = jax.tree_util.tree_map(jnp.zeros_like, params[name]["out"])
     return params
 
 
@@ -215,9 +230,20 @@ def unit(v: jnp.ndarray, eps: float = 1e-12) -> jnp.ndarray:
     return v * jax.lax.rsqrt(jnp.maximum(jnp.sum(v * v, axis=-1, keepdims=True), eps))
 
 
-def _head(params, x, slope):
+def _head_output(params, x, slope):
     hidden = jax.nn.leaky_relu(x @ params["hidden"]["w"] + params["hidden"]["b"], slope)
-    return unit(hidden @ params["out"]["w"] + params["out"]["b"])
+    return hidden @ params["out"]["w"] + params["out"]["b"]
+
+
+def _head(params, x, slope):
+    return unit(_head_output(params, x, slope))
+
+
+def mean_pool_normals(normals: jnp.ndarray, cluster: jnp.ndarray, coarse: PaddedGraph) -> jnp.ndarray:
+    """``[n_fine_pad, 3] -> [n_coarse_pad, 3]``: the normalised mean of each cluster's normals
+    (padding rows are zero, so they add nothing); zero on padding nodes."""
+    pooled = jax.ops.segment_sum(normals, cluster, num_segments=coarse.node_mask.shape[0])
+    return jnp.where(coarse.node_mask[:, None], unit(pooled), 0.0)
 
 
 def apply(
@@ -292,6 +318,15 @@ def apply(
         normals0 = local_frame.to_world(normals0, rotation if rows is None else rotation[rows])
     if not config.multi_scale:
         return back(normals0)
-    normals1 = jnp.where(g1.node_mask[:, None], _head(params["head1"], x1, slope), 0.0)
-    normals2 = jnp.where(g2.node_mask[:, None], _head(params["head2"], x2, slope), 0.0)
+    if config.coarse_heads == "direct":
+        normals1 = jnp.where(g1.node_mask[:, None], _head(params["head1"], x1, slope), 0.0)
+        normals2 = jnp.where(g2.node_mask[:, None], _head(params["head2"], x2, slope), 0.0)
+    else:
+        if rows is not None:
+            raise ValueError("coarse_heads='residual' pools every face's normal: call apply without rows")
+        # In the frame the network works in (normals0 is still there), so the residual is too.
+        normals1 = unit(mean_pool_normals(normals0, c0, g1) + _head_output(params["head1"], x1, slope))
+        normals1 = jnp.where(g1.node_mask[:, None], normals1, 0.0)
+        normals2 = unit(mean_pool_normals(normals1, c1, g2) + _head_output(params["head2"], x2, slope))
+        normals2 = jnp.where(g2.node_mask[:, None], normals2, 0.0)
     return back(normals0), back(normals1), back(normals2)

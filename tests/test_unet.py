@@ -227,3 +227,30 @@ def test_he_init_keeps_the_signal_down_the_u_net_and_the_reference_init_does_not
     input_rms = float(np.sqrt(np.mean(np.asarray(features)[np.asarray(hierarchy.graphs[0].node_mask)] ** 2)))
     assert 0.1 * input_rms < coarse_rms["he"] < 10 * input_rms, (coarse_rms, input_rms)
     assert coarse_rms["reference"] < 0.05 * input_rms, (coarse_rms, input_rms)
+
+
+@pytest.mark.parametrize("frame", ["none", "principal_axes"])
+def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_correction(sphere, frame):
+    features, hierarchy, n_face = sphere
+    with pytest.raises(ValueError, match="coarse_heads"):
+        unet.UNetConfig(coarse_heads="mean")
+    config = CONFIG.replace(multi_scale=True, coarse_heads="residual", frame=frame, weight_init="he")
+    params = unet.init_params(jax.random.key(6), config)
+    fine, level1, level2 = (np.asarray(o, np.float64) for o in unet.apply(params, features, hierarchy, config))
+    # At initialisation each coarse normal is the normalised mean of its children's, computed
+    # here in numpy from the cluster maps (in the input's frame: the mean commutes with rotation).
+    for children, parents, cluster, graph in ((fine, level1, hierarchy.clusters[0], hierarchy.graphs[1]),
+                                               (level1, level2, hierarchy.clusters[1], hierarchy.graphs[2])):
+        sums = np.zeros_like(parents)
+        np.add.at(sums, np.asarray(cluster), children)
+        mask = np.asarray(graph.node_mask)
+        expected = sums[mask] / np.linalg.norm(sums[mask], axis=1, keepdims=True)
+        np.testing.assert_allclose(parents[mask], expected, atol=1e-5)
+        assert np.all(parents[~mask] == 0.0)
+    # The coarse heads' last layers start at zero, yet get gradient: they learn a correction.
+    target = jnp.asarray(np.tile([0.0, 0.0, 1.0], (level1.shape[0], 1)))
+    grads = jax.grad(lambda p: jnp.sum((unet.apply(p, features, hierarchy, config)[1] - target) ** 2))(params)
+    assert float(jnp.abs(params["head1"]["out"]["w"]).max()) == 0.0
+    assert float(jnp.abs(grads["head1"]["out"]["w"]).max()) > 0.0
+    with pytest.raises(ValueError, match="without rows"):
+        unet.apply(params, features, hierarchy, config, jnp.arange(4, dtype=jnp.int32))
