@@ -231,6 +231,27 @@ def main() -> int:
             out.append(f"| {method} | {get('step_s'):.2f} | {get('first_call_s'):.1f} | {get('peak_rss_gib'):.2f} | "
                        f"{1e3 * get('update_error_clean_normals'):.3f} |")
         out.append("")
+    multiscale = [(name, load(name)) for name in ("multiscale_pooled", "multiscale_pooled_clean",
+                                                   "multiscale_pooled_clean_procedural", "multiscale_start")]
+    if any(result for _, result in multiscale):
+        out += ["## Multi-scale against single-scale vertex updating", "",
+                "Mean vertex distance to the clean surface (1e-3 of the bounding-box diagonal) / mean angular error "
+                "(degrees) over each file's cases, by update and normals.", ""]
+        for name, result in multiscale:
+            if not result:
+                continue
+            rows = result["rows"]
+            out += [header(result), "", "| file | cases | method | vertex distance | angular error |", "|---|---|---|---|---|"]
+            for method in dict.fromkeys(r["method"] for r in rows):
+                get = lambda metric: [r["value"] for r in rows if r["method"] == method and r["metric"] == metric]  # noqa: E731
+                out.append(f"| `{name}` | {len(get('vertex_distance'))} | {method} | "
+                           f"{1e3 * np.mean(get('vertex_distance')):.3f} | {np.mean(get('angular_error')):.2f} |")
+            out.append("")
+    curve = load("learning_curve")
+    if curve:
+        steps = [f"{r['step']} ({r['stage']}): {r['value']:.2f}" for r in curve["rows"] if r["metric"] == "validation"]
+        out += ["## Learning curve of the bundled model's stages", "", header(curve), "",
+                "Validation (degrees) by cumulative step: " + ", ".join(steps) + ". Plot: `learning_curve.svg`.", ""]
     for name, title in (("vertex_update", "Vertex update"), ("train", "Training step"), ("baselines", "Baselines"),
                         ("multiscale_toy", "Multi-scale vertex update, figure 7 toy"),
                         ("checkpoint", "The paper run's checkpoint on the real pairs")):
