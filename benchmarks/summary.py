@@ -196,7 +196,8 @@ def main() -> int:
         whole = [r for r in signal["rows"] if r["metric"] == "angular_error_raw_normals_whole"]
         if whole:
             out += ["", "Raw-normal error at n1 (degrees) of the whole model / with the coarse path cut (`up0` zeroed):", "",
-                    "| model | " + " | ".join(r["mesh"] for r in whole) + " |", "|---|" + "---|" * len(whole)]
+                    "| model | " + " | ".join(dict.fromkeys(r["mesh"] for r in whole)) + " |",
+                    "|---|" + "---|" * len(dict.fromkeys(r["mesh"] for r in whole))]
             cut = {(r["model"], r["mesh"]): r["value"] for r in signal["rows"]
                    if r["metric"] == "angular_error_raw_normals_cut"}
             for model in dict.fromkeys(r["model"] for r in whole):

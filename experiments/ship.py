@@ -103,15 +103,15 @@ def card() -> str:
               "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on average. Its "
               "median error per face is near bilateral's (`quality.md`), but it leaves many more faces off by over "
               "10 degrees: it rounds sharp edges. Given a clean CAD test mesh (joint, part_Lp, sharp_sphere), its "
-              "normals are 14-18 degrees off on the faces next to a crease and 2.0-3.0 degrees off elsewhere "
+              "normals are 12-14 degrees off on the faces next to a crease and 2.0-3.2 degrees off elsewhere "
               "(`benchmarks/results/clean_input.json`).",
-              "- It is a short run: 3,500 steps from scratch, 2,000 at a constant learning rate and 1,500 "
-              "cosine-decayed. The models trained before it from the reference's initialisation (every weight "
-              "N(0, 0.05)) stayed, whatever else changed, within 2-3 degrees of a plain neighbourhood mean of the "
-              "noisy normals (`benchmarks/results/mean_filter.json`), their coarse levels starved of gradient "
-              "(`benchmarks/results/signal.json`); this one, initialised to each layer's width, was still "
-              "improving when each stage stopped (`benchmarks/results/he_init_vs_paper.json`, "
-              "`he_cosine_vs_he_init.json`).",
+              "- It is a short run: 8,000 steps from scratch (the paper's setting is 20,000), 2,000 at a constant "
+              "learning rate, then 1,500 and 4,500 cosine-decayed. The models trained before it from the "
+              "reference's initialisation (every weight N(0, 0.05)) stayed, whatever else changed, within 2-3 "
+              "degrees of a plain neighbourhood mean of the noisy normals (`benchmarks/results/mean_filter.json`), "
+              "their coarse levels starved of gradient (`benchmarks/results/signal.json`); this one, initialised "
+              "to each layer's width, gained in every stage: validation 9.57, 9.16 and 8.81 degrees at their ends "
+              "(`benchmarks/results/learning_curve.json`).",
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"

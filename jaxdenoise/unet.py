@@ -93,10 +93,10 @@ class UNetConfig:
         finer level's normals over the cluster plus the head's output, the head's last layer
         starting at zero. Why: a fresh direct head starts from random normals, and eq. 10 spends
         80 + 20 of its 120 iterations on them; the residual heads start exactly at the pooled
-        fine normals, which (with the clean mesh's own normals) leave the update 2-7 times
-        further from the surface than the single-scale update
-        (``benchmarks/results/multiscale_pooled_clean.json``), so training has a known,
-        reasonable start and only learns a correction.
+        fine normals, a known start, and only learn a correction. On the CPU-sized unregistered
+        run they end nearer the surface than direct heads (2.84 against 3.60 x 1e-3 of the
+        diagonal), but still behind the single-scale update (1.67), which the pooled start
+        already was (2.61; ``benchmarks/results/multiscale_start.json``).
     """
 
     m: int = 9
