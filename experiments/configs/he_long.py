@@ -17,8 +17,14 @@ from experiments.configs.he_init import get_config as he_init_config
 STAGE2 = "experiments/checkpoints/he_cosine/model.msgpack"
 
 
-def get_config() -> ExperimentConfig:
+def cosine_stage(init_from: str, steps: int, learning_rate: float, example_seed: int) -> ExperimentConfig:
+    """``he_init``'s setting from ``init_from``'s parameters, the learning rate cosine-decayed from
+    ``learning_rate`` to a hundredth of it, on the examples of ``example_seed``."""
     config = he_init_config()
     return config.replace(train=dataclasses.replace(
-        config.train, steps=4_500, learning_rate=3e-4, schedule="cosine", init_from=STAGE2, validation_every=500,
-        example_seed=1))
+        config.train, steps=steps, learning_rate=learning_rate, schedule="cosine", init_from=init_from,
+        validation_every=500, example_seed=example_seed))
+
+
+def get_config() -> ExperimentConfig:
+    return cosine_stage(STAGE2, steps=4_500, learning_rate=3e-4, example_seed=1)

@@ -9,16 +9,11 @@ the lineage has 8,000 of the paper's 20,000 steps. A session fits about 4,000 st
 resumes exactly from its committed checkpoint (``experiments/checkpoints/he_long2/``).
 """
 
-import dataclasses
-
 from experiments.configs import ExperimentConfig
-from experiments.configs.he_init import get_config as he_init_config
+from experiments.configs.he_long import cosine_stage
 
 STAGE3 = "experiments/checkpoints/he_long/model.msgpack"
 
 
 def get_config() -> ExperimentConfig:
-    config = he_init_config()
-    return config.replace(train=dataclasses.replace(
-        config.train, steps=6_000, learning_rate=2e-4, schedule="cosine", init_from=STAGE3, validation_every=500,
-        example_seed=2))
+    return cosine_stage(STAGE3, steps=6_000, learning_rate=2e-4, example_seed=2)
