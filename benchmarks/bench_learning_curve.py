@@ -80,6 +80,8 @@ def main(argv=None) -> int:
     parser.add_argument("--stages", type=Path, default=DEFAULT_STAGES)
     parser.add_argument("--window", type=int, default=250, help="training steps per loss average")
     args = parser.parse_args(argv)
+    if args.window < 1:
+        parser.error(f"--window must be at least 1 step, got {args.window}")
     stages = json.loads(args.stages.read_text())["stages"]
     rows = stage_rows(stages, args.window)
     for row in rows:

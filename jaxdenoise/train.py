@@ -30,6 +30,7 @@ import dataclasses
 import functools
 import json
 import math
+import numbers
 import os
 import sys
 import time
@@ -169,6 +170,10 @@ class TrainConfig:
             raise ValueError(f"sharp_fraction must lie in [0, 1], got {self.sharp_fraction}")
         if not 0.0 <= self.sharp_angle < 180.0:
             raise ValueError(f"sharp_angle must lie in [0, 180) degrees, got {self.sharp_angle}")
+        for name in ("seed", "example_seed"):
+            value = getattr(self, name)
+            if value is not None and not (isinstance(value, numbers.Integral) and value >= 0):
+                raise ValueError(f"{name} must be a non-negative integer, got {value!r}")
         if self.loss not in LOSSES:
             raise ValueError(f"unknown loss {self.loss!r}; expected one of {', '.join(LOSSES)}")
         if self.loss == "chamfer_multiscale" and not self.network.multi_scale:

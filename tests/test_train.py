@@ -273,6 +273,8 @@ def test_accumulated_steps_update_every_k_examples_with_the_mean_gradient_and_re
 
 
 def test_example_seed_draws_new_examples_but_keeps_the_validation_draws(ico):
+    with pytest.raises(ValueError, match="example_seed must be a non-negative integer, got -1"):
+        _tiny_config(example_seed=-1)
     base = _tiny_config(seed=3)
     features = lambda config, k: train.ExampleSource([ico], config).build(k).features
     # Unset, or equal to the seed, it changes nothing; another value gives other noise.
