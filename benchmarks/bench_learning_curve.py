@@ -84,6 +84,8 @@ def main(argv=None) -> int:
         parser.error(f"--window must be at least 1 step, got {args.window}")
     stages = json.loads(args.stages.read_text())["stages"]
     rows = stage_rows(stages, args.window)
+    if not any(r["metric"] == "validation" for r in rows):
+        parser.error(f"the histories of {args.stages} hold no validation entry: nothing to plot")
     for row in rows:
         if row["metric"] == "validation":
             print(f"step {row['step']:6d}  {row['stage']:10s}  validation {row['value']:.2f} deg")

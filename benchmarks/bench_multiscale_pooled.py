@@ -38,6 +38,7 @@ from jaxdenoise import mesh, metrics, pipeline, vertex_update, weights
 from jaxdenoise.datasets import CNRDataset
 
 LEVELS = ("n1", "n2", "n3")
+DEFAULT_MESHES = "joint,nicolo,screwdriver,armadillo"
 
 
 def pooled(values: np.ndarray, cluster: np.ndarray, n: int) -> np.ndarray:
@@ -75,14 +76,17 @@ def procedural_cases():
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--meshes", default="joint,nicolo,screwdriver,armadillo")
+    parser.add_argument("--meshes", help="comma-separated CNR test meshes (default: joint,nicolo,screwdriver,armadillo)")
     parser.add_argument("--normals", choices=("model", "clean"), default="model",
                         help="the bundled model's predicted face normals (default) or the clean mesh's own")
     parser.add_argument("--procedural", action="store_true",
                         help="the test cases of the CPU-sized unregistered experiment instead of CNR meshes")
     args = parser.parse_args(argv)
-    params, config = weights.bundled_model()
-    cases = procedural_cases() if args.procedural else cnr_cases(args.meshes.split(","))
+    if args.procedural and args.meshes:
+        parser.error("--meshes names CNR test meshes; --procedural uses the unregistered experiment's own")
+    # The model is needed only for its normals.
+    params, config = weights.bundled_model() if args.normals == "model" else (None, None)
+    cases = procedural_cases() if args.procedural else cnr_cases((args.meshes or DEFAULT_MESHES).split(","))
     if cases is None:
         return 0
     options = pipeline.DenoiseOptions()
