@@ -3,6 +3,7 @@
     python -m benchmarks.bench_multiscale_pooled [--meshes joint,nicolo,screwdriver,armadillo]
     python -m benchmarks.bench_multiscale_pooled --normals clean    # the scheme's own floor
     python -m benchmarks.bench_multiscale_pooled --normals clean --procedural
+    python -m benchmarks.bench_multiscale_pooled --normals clean --noise smooth   # low-frequency noise
 
 The bundled (single-scale) model predicts face normals for ``synthetic/test`` meshes with fresh
 noise (one draw per level, the seeds of ``bench_baselines``); with ``--normals clean`` the face
@@ -21,8 +22,12 @@ test shapes and noise draws, no files needed). The mesh is then updated
 If the multi-scale update is not better, a multi-scale network has to learn coarse normals better
 than pooled fine ones before it can pay off. Writes ``benchmarks/results/multiscale_pooled.json``
 (``multiscale_pooled_clean.json`` with clean normals, ``..._procedural.json`` on the procedural
-cases): vertex distance to the clean surface over
+cases; ``_smooth`` is appended with ``--noise smooth``): vertex distance to the clean surface over
 the bounding-box diagonal, and mean angular error.
+
+``--noise smooth`` replaces each case's noise with low-frequency noise of the same level
+(:func:`jaxdenoise.noise.displacements`, kind ``"smooth"``: bumps 4-5 edges wide), the kind of
+error the multi-scale update was designed for (paper 6.5), to see whether it pays off there.
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ import numpy as np
 import trimesh
 
 from benchmarks.common import meshes_or_say_why, write_results
-from jaxdenoise import mesh, metrics, pipeline, vertex_update, weights
+from jaxdenoise import mesh, metrics, noise, pipeline, vertex_update, weights
 from jaxdenoise.datasets import CNRDataset
 
 LEVELS = ("n1", "n2", "n3")
@@ -81,6 +86,9 @@ def main(argv=None) -> int:
                         help="the bundled model's predicted face normals (default) or the clean mesh's own")
     parser.add_argument("--procedural", action="store_true",
                         help="the test cases of the CPU-sized unregistered experiment instead of CNR meshes")
+    parser.add_argument("--noise", choices=("dataset", "smooth"), default="dataset",
+                        help="the cases' own noise (default: CNR's model, fresh draws) or low-frequency "
+                             "noise of the same level drawn on the clean mesh")
     args = parser.parse_args(argv)
     if args.procedural and args.meshes:
         parser.error("--meshes names CNR test meshes; --procedural uses the unregistered experiment's own")
@@ -89,6 +97,9 @@ def main(argv=None) -> int:
     cases = procedural_cases() if args.procedural else cnr_cases((args.meshes or DEFAULT_MESHES).split(","))
     if cases is None:
         return 0
+    if args.noise == "smooth":
+        cases = [(name, level, noise.add_noise(original, level, kind="smooth", seed=3000 + index), original)
+                 for index, (name, level, _, original) in enumerate(cases)]
     options = pipeline.DenoiseOptions()
     rows = []
     for name, level, noisy, original in cases:
@@ -117,7 +128,7 @@ def main(argv=None) -> int:
         for method, vertices in results.items():
             result = trimesh.Trimesh(prepared.to_caller_frame(vertices), np.asarray(noisy.faces), process=False)
             common = {"mesh": name, "faces": len(original.faces), "level": level, "method": method,
-                      "normals": args.normals}
+                      "normals": args.normals, "noise": args.noise}
             rows.append({"metric": "vertex_distance", "value": metrics.vertex_distance(result, original),
                          "unit": "bbox_diagonal", **common})
             rows.append({"metric": "angular_error", "value": metrics.mean_angular_error(result, original),
@@ -125,7 +136,7 @@ def main(argv=None) -> int:
             print(f"{name:12s} {level} {method:20s} distance {1e3 * rows[-2]['value']:.3f}e-3  "
                   f"angle {rows[-1]['value']:.2f}", flush=True)
     result_name = "multiscale_pooled" + ("_clean" if args.normals == "clean" else "") + (
-        "_procedural" if args.procedural else "")
+        "_procedural" if args.procedural else "") + ("_smooth" if args.noise == "smooth" else "")
     print(f"wrote {write_results(result_name, rows)}")
     return 0
 

@@ -47,28 +47,31 @@ class TestCase:
     original: trimesh.Trimesh
 
 
-def cases_from_meshes(meshes: Sequence[TrainingMesh], levels: Sequence[str], seed: int = 0) -> list[TestCase]:
-    """Every mesh at every level: its real noisy file where there is one, seeded noise otherwise."""
+def cases_from_meshes(meshes: Sequence[TrainingMesh], levels: Sequence[str], seed: int = 0,
+                      kind: str = "normal") -> list[TestCase]:
+    """Every mesh at every level: its real noisy file where there is one, seeded noise of ``kind``
+    otherwise. Real files follow CNR's noise model, so another ``kind`` always draws fresh noise."""
     out = []
     for i, m in enumerate(meshes):
         original = trimesh.Trimesh(m.vertices, m.faces, process=False)
         for j, level in enumerate(levels):
-            if level in m.noisy:
+            if level in m.noisy and kind == "normal":
                 noisy, source = trimesh.Trimesh(m.noisy[level], m.faces, process=False), "real"
             else:
-                noisy = noise.add_noise(original, level, seed=np.random.default_rng([seed, 13, i, j]))
+                noisy = noise.add_noise(original, level, kind=kind, seed=np.random.default_rng([seed, 13, i, j]))
                 source = "fresh"
             out.append(TestCase(m.name, m.category, level, source, noisy, original))
     return out
 
 
-def tuning_pairs(meshes: Sequence[TrainingMesh], level: str, count: int, seed: int = 0) -> list[tuple]:
-    """Fresh noisy versions of the ``count`` smallest training meshes at ``level``."""
+def tuning_pairs(meshes: Sequence[TrainingMesh], level: str, count: int, seed: int = 0,
+                 kind: str = "normal") -> list[tuple]:
+    """Fresh noisy versions (noise of ``kind``) of the ``count`` smallest training meshes at ``level``."""
     chosen = sorted(meshes, key=lambda m: m.n_faces)[:count]
     out = []
     for i, m in enumerate(chosen):
         original = trimesh.Trimesh(m.vertices, m.faces, process=False)
-        out.append((noise.add_noise(original, level, seed=np.random.default_rng([seed, 17, i])), original))
+        out.append((noise.add_noise(original, level, kind=kind, seed=np.random.default_rng([seed, 17, i])), original))
     return out
 
 
@@ -83,11 +86,12 @@ def chosen_baselines(names: Sequence[str] | None) -> list[str]:
 
 
 def tune_baselines(names: Sequence[str], meshes: Sequence[TrainingMesh], levels: Sequence[str], count: int,
-                   grid: str = "small", seed: int = 0) -> dict:
-    """``{baseline: {level: {"params", "score", "seconds"}}}`` tuned on training meshes only."""
+                   grid: str = "small", seed: int = 0, kind: str = "normal") -> dict:
+    """``{baseline: {level: {"params", "score", "seconds"}}}`` tuned on training meshes only, with
+    fresh noise of ``kind``."""
     out: dict = {}
     for level in levels:
-        pairs = tuning_pairs(meshes, level, count, seed)
+        pairs = tuning_pairs(meshes, level, count, seed, kind)
         for name in names:
             start = time.perf_counter()
             result = baselines.tune(name, pairs, level, grid=SMALL_GRIDS.get(name) if grid == "small" else None)

@@ -67,8 +67,8 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
 
     names = evaluation.chosen_baselines(config.baselines)
     tuned = evaluation.tune_baselines(names, training, config.test_levels, config.tune_meshes, config.tune_grid,
-                                      config.train.seed)
-    cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed)
+                                      config.train.seed, config.train.noise_kind)
+    cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
     rows = evaluation.evaluate(cases, result.params, config.train.network, tuned, config.vertex_iterations,
                                config.inference_patch_faces)
     summary = evaluation.summarise(rows)

@@ -161,7 +161,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
             "final_loss": result.history[-1]["loss"] if result.history else None,
             "final_validation": next((h["validation"] for h in reversed(result.history) if "validation" in h), None),
         }
-    cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed)
+    cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
     options = pipeline.DenoiseOptions(iterations=config.vertex_iterations, patch_faces=config.inference_patch_faces)
     rows = evaluate(cases, models, options)
     summaries, markdown, svg = report(rows)

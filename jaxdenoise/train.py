@@ -162,6 +162,8 @@ class TrainConfig:
             raise ValueError(f"chamfer_target must be 'surface' or 'vertices', got {self.chamfer_target!r}")
         if self.schedule not in ("constant", "cosine"):
             raise ValueError(f"schedule must be 'constant' or 'cosine', got {self.schedule!r}")
+        if self.noise_kind not in noise.KINDS:
+            raise ValueError(f"unknown noise_kind {self.noise_kind!r}; expected one of {', '.join(noise.KINDS)}")
         if self.vertex_solver not in ("scan", "implicit"):
             raise ValueError(f"vertex_solver must be 'scan' or 'implicit', got {self.vertex_solver!r}")
         if self.vertex_solver == "implicit" and self.loss != "chamfer":
@@ -454,7 +456,8 @@ class ExampleSource:
         index = int(rng.choice(len(self.meshes), p=self.probabilities))
         m = self.meshes[index]
         level = config.levels[int(rng.integers(len(config.levels)))]
-        if level in m.noisy and rng.random() < config.real_noisy_fraction:
+        # Real noisy files follow CNR's model: a run on another noise kind draws fresh noise only.
+        if config.noise_kind == "normal" and level in m.noisy and rng.random() < config.real_noisy_fraction:
             noisy, source = m.noisy[level], "real"
         else:
             offset = noise.displacements(m.vertices, m.faces, noise.level_strength(level), config.noise_kind, rng)

@@ -44,6 +44,33 @@ def test_isotropic_and_impulsive(sphere):
     assert np.std(np.linalg.norm(offset[moved], axis=1)) > 0
 
 
+def _edge_correlation(sphere, offset):
+    """Correlation of the normal displacement across the mesh's edges (0 for independent noise)."""
+    normals = vertex_normals(np.asarray(sphere.vertices), np.asarray(sphere.faces))
+    along = np.einsum("ij,ij->i", offset, normals)
+    edges = np.asarray(sphere.edges_unique)
+    return np.corrcoef(along[edges[:, 0]], along[edges[:, 1]])[0, 1], along
+
+
+def test_smooth_noise_is_low_frequency_with_the_level_spread(sphere):
+    before = sphere.vertices.copy()
+    l_e = mean_edge_length(np.asarray(sphere.vertices), np.asarray(sphere.faces))
+    offset = add_noise(sphere, "n2", kind="smooth", seed=2).vertices - sphere.vertices
+    np.testing.assert_array_equal(sphere.vertices, before)
+    correlation, along = _edge_correlation(sphere, offset)
+    assert np.std(along) / l_e == pytest.approx(0.2, rel=1e-6)  # rescaled exactly
+    assert np.allclose(np.abs(along), np.linalg.norm(offset, axis=1))  # along the normals
+    assert correlation > 0.9
+    white, _ = _edge_correlation(sphere, add_noise(sphere, "n2", seed=2).vertices - sphere.vertices)
+    assert abs(white) < 0.05
+    # more averaging passes, wider bumps: neighbours agree more
+    wider, _ = _edge_correlation(sphere, add_noise(sphere, "n2", kind="smooth", seed=2, smoothing=80).vertices - sphere.vertices)
+    narrower, _ = _edge_correlation(sphere, add_noise(sphere, "n2", kind="smooth", seed=2, smoothing=2).vertices - sphere.vertices)
+    assert narrower < correlation < wider
+    with pytest.raises(ValueError, match="smoothing must be a positive integer"):
+        add_noise(sphere, "n2", kind="smooth", smoothing=0)
+
+
 def test_seeds(sphere):
     a, b, c = (add_noise(sphere, "n1", seed=s).vertices for s in (7, 7, 8))
     np.testing.assert_array_equal(a, b)

@@ -288,3 +288,24 @@ def test_example_seed_draws_new_examples_but_keeps_the_validation_draws(ico):
     # Validation examples depend on ``seed`` alone, so a later stage's validations compare.
     for a, b in zip(train.validation_examples([ico], base), train.validation_examples([ico], base.replace(example_seed=4))):
         np.testing.assert_array_equal(a.features, b.features)
+
+
+def test_another_noise_kind_draws_fresh_noise_of_that_kind_even_where_a_real_file_exists():
+    from experiments import evaluation
+
+    sphere = trimesh.creation.icosphere(3)
+    real = trimesh.Trimesh(sphere.vertices * 1.01, sphere.faces, process=False)
+    m = train.training_mesh("ico", sphere, {"n2": real})
+    with pytest.raises(ValueError, match="unknown noise_kind 'pink'"):
+        _tiny_config(noise_kind="pink")
+    config = _tiny_config(levels=("n2",), real_noisy_fraction=1.0)
+    assert train.ExampleSource([m], config).build(0).source == "real"
+    assert train.ExampleSource([m], config.replace(noise_kind="smooth")).build(0).source == "fresh"
+    # The same rule for test cases: the real file only for CNR's own model.
+    (normal,) = evaluation.cases_from_meshes([m], ["n2"])
+    (smooth,) = evaluation.cases_from_meshes([m], ["n2"], kind="smooth")
+    assert normal.source == "real" and smooth.source == "fresh"
+    offset = smooth.noisy.vertices - sphere.vertices
+    along = np.einsum("ij,ij->i", offset, noise.vertex_normals(np.asarray(sphere.vertices), np.asarray(sphere.faces)))
+    edges = np.asarray(sphere.edges_unique)
+    assert np.corrcoef(along[edges[:, 0]], along[edges[:, 1]])[0, 1] > 0.8  # neighbours move together
