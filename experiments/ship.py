@@ -52,6 +52,50 @@ def ship(checkpoint: Path, stages: Path = STAGES) -> Path:
     return path
 
 
+CLEAN_INPUT = QUALITY.parent / "clean_input.json"
+CAD_MESHES = ("joint", "part_Lp", "sharp_sphere")
+
+
+def _crease_sentence(model_sha: str) -> str:
+    """What ``clean_input.json`` measured for these very weights on clean CAD meshes, or nothing."""
+    if not CLEAN_INPUT.is_file():
+        return ""
+    rows = [r for r in json.loads(CLEAN_INPUT.read_text())["rows"]
+            if r.get("sha256") == model_sha and r["mesh"] in CAD_MESHES]
+    near = [r["value"] for r in rows if r["metric"] == "angular_error_raw_normals_clean_input_near_creases"]
+    away = [r["value"] for r in rows if r["metric"] == "angular_error_raw_normals_clean_input_away_from_creases"]
+    if len(near) != len(CAD_MESHES) or len(away) != len(CAD_MESHES):
+        return ""
+    return (f" Given a clean CAD test mesh ({', '.join(CAD_MESHES)}), its normals are {min(near):.1f}-{max(near):.1f} "
+            f"degrees off on the faces next to a crease and {min(away):.1f}-{max(away):.1f} degrees off elsewhere "
+            "(`benchmarks/results/clean_input.json`).")
+
+
+def _final_validation(stage: dict) -> float | None:
+    history = CHECKPOINTS.parent.parent / stage["history"]
+    if not history.is_file():
+        return None
+    payload = json.loads(history.read_text())
+    entries = payload["history"] if isinstance(payload, dict) else payload
+    values = [h["validation"] for h in entries if "validation" in h]
+    return values[-1] if values else None
+
+
+def _length_sentence(stages: list) -> str:
+    """How long the run was, stage by stage, and the validation at the end of each stage."""
+    total = sum(s["steps"] for s in stages)
+    ends = [_final_validation(s) for s in stages]
+    out = (f"It is a short run: {total:,} steps from scratch (the paper's setting is 20,000), in stages of "
+           + ", ".join(f"{s['steps']:,}" for s in stages) + ", listed above. ")
+    out += ("The models trained before it from the reference's initialisation (every weight N(0, 0.05)) stayed, "
+            "whatever else changed, within 2-3 degrees of a plain neighbourhood mean of the noisy normals "
+            "(`benchmarks/results/mean_filter.json`), their coarse levels starved of gradient "
+            "(`benchmarks/results/signal.json`); this one, initialised to each layer's width, gained in every stage")
+    if all(v is not None for v in ends):
+        out += ": validation " + ", ".join(f"{v:.2f}" for v in ends) + " degrees at their ends"
+    return out + " (`benchmarks/results/learning_curve.json`)."
+
+
 def card() -> str:
     provenance = json.loads((PACKAGE_WEIGHTS / "provenance.json").read_text())
     training = provenance["training"]
@@ -99,19 +143,10 @@ def card() -> str:
                   "mean angular error after 60 vertex-update iterations, degrees; fresh noise is 3 draws per "
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
-    lines += ["", "## Limits", "",
-              "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on average. Its "
-              "median error per face is near bilateral's (`quality.md`), but it leaves many more faces off by over "
-              "10 degrees: it rounds sharp edges. Given a clean CAD test mesh (joint, part_Lp, sharp_sphere), its "
-              "normals are 12-14 degrees off on the faces next to a crease and 2.0-3.2 degrees off elsewhere "
-              "(`benchmarks/results/clean_input.json`).",
-              "- It is a short run: 8,000 steps from scratch (the paper's setting is 20,000), 2,000 at a constant "
-              "learning rate, then 1,500 and 4,500 cosine-decayed. The models trained before it from the "
-              "reference's initialisation (every weight N(0, 0.05)) stayed, whatever else changed, within 2-3 "
-              "degrees of a plain neighbourhood mean of the noisy normals (`benchmarks/results/mean_filter.json`), "
-              "their coarse levels starved of gradient (`benchmarks/results/signal.json`); this one, initialised "
-              "to each layer's width, gained in every stage: validation 9.57, 9.16 and 8.81 degrees at their ends "
-              "(`benchmarks/results/learning_curve.json`).",
+    lines += ["", "## Limits", "", "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on "
+              "average. Its median error per face is near bilateral's (`quality.md`), but it leaves many more faces "
+              "off by over 10 degrees: it rounds sharp edges." + _crease_sentence(model_sha),
+              "- " + _length_sentence(stages),
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,33 @@
+"""The model card states what the committed files say: steps and validations from the stages,
+crease errors from clean_input.json only for the very weights it describes."""
+
+import json
+
+from experiments import ship
+
+
+def test_length_sentence_sums_the_stages_and_reads_each_last_validation(tmp_path):
+    stages = []
+    for i, (steps, values) in enumerate([(2000, [9.9, 9.5]), (1500, [9.3, 9.1])]):
+        history = tmp_path / f"history{i}.json"
+        entries = [{"step": 500 * (k + 1), "loss": 1.0, "validation": v} for k, v in enumerate(values)] + [{"step": 9, "loss": 1.0}]
+        history.write_text(json.dumps({"steps": steps, "history": entries}))
+        stages.append({"steps": steps, "history": str(history)})
+    sentence = ship._length_sentence(stages)
+    assert "3,500 steps from scratch" in sentence and "stages of 2,000, 1,500" in sentence
+    assert "validation 9.50, 9.10 degrees at their ends" in sentence
+    stages[1]["history"] = str(tmp_path / "missing.json")
+    assert "at their ends" not in ship._length_sentence(stages)
+
+
+def test_crease_sentence_only_for_rows_of_these_weights(tmp_path, monkeypatch):
+    rows = []
+    for sha, base in (("aaa", 10.0), ("bbb", 20.0)):
+        for k, name in enumerate(ship.CAD_MESHES):
+            rows += [{"metric": "angular_error_raw_normals_clean_input_near_creases", "value": base + k, "mesh": name, "sha256": sha},
+                     {"metric": "angular_error_raw_normals_clean_input_away_from_creases", "value": base / 10 + k, "mesh": name, "sha256": sha}]
+    path = tmp_path / "clean_input.json"
+    path.write_text(json.dumps({"rows": rows}))
+    monkeypatch.setattr(ship, "CLEAN_INPUT", path)
+    assert "10.0-12.0 degrees off on the faces next to a crease and 1.0-3.0" in ship._crease_sentence("aaa")
+    assert ship._crease_sentence("ccc") == ""  # never another model's numbers
