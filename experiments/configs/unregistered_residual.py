@@ -5,7 +5,7 @@ start as the normalised means of the finer level's normals and the heads learn a
 Why: with direct heads the multi-scale variant ended further from the clean surface than the
 noisy input (3.60 against 3.19 x 1e-3 of the diagonal, ``unregistered_he``), its fresh coarse
 heads steering 100 of the update's 120 iterations from random normals. Pooled normals are a
-known start: with the bundled model's normals on CNR test meshes they cost the update 7-48 %
+known start: with the bundled model's normals on CNR test meshes they cost the update 7-60 %
 in vertex distance (``benchmarks/results/multiscale_pooled.json``); on this run's meshes, with
 its standard model's normals, they turned out to cost 56 % on average
 (``benchmarks/results/multiscale_start.json``). The single-scale networks are
