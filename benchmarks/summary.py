@@ -233,7 +233,7 @@ def main() -> int:
                        f"{1e3 * get('update_error_clean_normals'):.3f} |")
         out.append("")
     multiscale = [(name, load(name)) for name in ("multiscale_pooled", "multiscale_pooled_clean",
-                                                   "multiscale_pooled_clean_procedural", "multiscale_pooled_clean_smooth",
+                                                   "multiscale_pooled_clean_procedural", "multiscale_pooled_clean_smooth", "multiscale_pooled_smooth",
                                                    "multiscale_start")]
     if any(result for _, result in multiscale):
         out += ["## Multi-scale against single-scale vertex updating", "",
