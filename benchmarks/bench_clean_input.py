@@ -10,7 +10,7 @@ the n1 error says the network blurs whatever it is given. Each error is also spl
 faces near a crease (an angle over 20 degrees between the clean normals of two facet-graph
 neighbours, ``metrics.crease_angles``) and the rest.
 
-Writes ``benchmarks/results/clean_input.json``.
+Writes ``benchmarks/results/clean_input.json`` (``NAME.json`` with ``--name``).
 """
 
 from __future__ import annotations
@@ -38,6 +38,9 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", type=Path, nargs="*", help="model files or checkpoints (default: bundled)")
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
+    parser.add_argument("--name", default="clean_input",
+                        help="the results file, benchmarks/results/NAME.json (default: clean_input, the bundled "
+                             "model's, which the model card reads)")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
     if root is None:
@@ -71,7 +74,7 @@ def main(argv=None) -> int:
                 line += (f"  {label} {errors.mean():6.2f} (creases {errors[near].mean():6.2f}, "
                          f"away {errors[~near].mean():5.2f})")
             print(line, flush=True)
-    path = write_results("clean_input", rows, {"models": [about for _, _, about in models]})
+    path = write_results(args.name, rows, {"models": [about for _, _, about in models]})
     print(f"wrote {path}")
     return 0
 
