@@ -50,9 +50,7 @@ def _smoothed_field(faces: np.ndarray, n_vertex: int, used: np.ndarray, passes: 
     field = rng.normal(0.0, 1.0, size=n_vertex)
     field[~used] = 0.0
     for _ in range(passes):
-        summed = field.copy()
-        np.add.at(summed, rows[:, 0], field[rows[:, 1]])
-        field = summed / count
+        field = (field + np.bincount(rows[:, 0], weights=field[rows[:, 1]], minlength=n_vertex)) / count
     values = field[used]
     spread = values.std()
     field[used] = (values - values.mean()) / spread if spread > 0 else 0.0
