@@ -25,12 +25,18 @@ from benchmarks.common import REPO, RESULTS, write_results
 DEFAULT_STAGES = REPO / "experiments" / "checkpoints" / "he_init" / "stages.json"
 
 
+def stage_history(stage: dict) -> list[dict]:
+    """The logged entries of one stage of a ``stages.json`` (its history file, relative to the
+    repository or absolute)."""
+    payload = json.loads((REPO / stage["history"]).read_text())
+    return payload["history"] if isinstance(payload, dict) else payload
+
+
 def stage_rows(stages: list[dict], window: int) -> list[dict]:
     """Validation and windowed training-loss rows of ``stages`` on one cumulative step axis."""
     rows, offset = [], 0
     for stage in stages:
-        payload = json.loads((REPO / stage["history"]).read_text())
-        history = payload["history"] if isinstance(payload, dict) else payload
+        history = stage_history(stage)
         common = {"stage": stage["config"], "mesh": "validation meshes", "faces": None}
         for entry in history:
             if "validation" in entry:

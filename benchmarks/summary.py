@@ -195,9 +195,9 @@ def main() -> int:
             out.append(f"| {model} | " + " | ".join(cells) + " |")
         whole = [r for r in signal["rows"] if r["metric"] == "angular_error_raw_normals_whole"]
         if whole:
+            meshes = list(dict.fromkeys(r["mesh"] for r in whole))  # each once, several models per mesh
             out += ["", "Raw-normal error at n1 (degrees) of the whole model / with the coarse path cut (`up0` zeroed):", "",
-                    "| model | " + " | ".join(dict.fromkeys(r["mesh"] for r in whole)) + " |",
-                    "|---|" + "---|" * len(dict.fromkeys(r["mesh"] for r in whole))]
+                    "| model | " + " | ".join(meshes) + " |", "|---|" + "---|" * len(meshes)]
             cut = {(r["model"], r["mesh"]): r["value"] for r in signal["rows"]
                    if r["metric"] == "angular_error_raw_normals_cut"}
             for model in dict.fromkeys(r["model"] for r in whole):
@@ -205,7 +205,8 @@ def main() -> int:
                                                       for r in whole if r["model"] == model) + " |")
         out.append("")
     for name in ("head_normal_vs_stage2", "sharp_vs_stage2", "assignment_spread_vs_paper", "assignment_ti_vs_paper",
-                 "local_frame_vs_paper", "bilateral_local_vs_local_frame", "he_init_vs_paper", "he_cosine_vs_he_init"):
+                 "local_frame_vs_paper", "bilateral_local_vs_local_frame", "he_init_vs_paper", "he_cosine_vs_he_init",
+                 "he_local_frame_vs_he_init"):
         paired = load(name)
         if not paired:
             continue
@@ -233,8 +234,8 @@ def main() -> int:
                        f"{1e3 * get('update_error_clean_normals'):.3f} |")
         out.append("")
     multiscale = [(name, load(name)) for name in ("multiscale_pooled", "multiscale_pooled_clean",
-                                                   "multiscale_pooled_clean_procedural", "multiscale_pooled_clean_smooth", "multiscale_pooled_smooth",
-                                                   "multiscale_start")]
+                                                   "multiscale_pooled_clean_procedural", "multiscale_pooled_clean_smooth",
+                                                   "multiscale_pooled_smooth", "multiscale_start")]
     if any(result for _, result in multiscale):
         out += ["## Multi-scale against single-scale vertex updating", "",
                 "Mean vertex distance to the clean surface (1e-3 of the bounding-box diagonal) / mean angular error "

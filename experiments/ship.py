@@ -19,6 +19,7 @@ from pathlib import Path
 
 from flax import serialization
 
+from benchmarks.bench_learning_curve import stage_history
 from benchmarks.bench_quality import bars_table
 from jaxdenoise import train, weights
 
@@ -72,12 +73,9 @@ def _crease_sentence(model_sha: str) -> str:
 
 
 def _final_validation(stage: dict) -> float | None:
-    history = CHECKPOINTS.parent.parent / stage["history"]
-    if not history.is_file():
+    if not (CHECKPOINTS.parent.parent / stage["history"]).is_file():
         return None
-    payload = json.loads(history.read_text())
-    entries = payload["history"] if isinstance(payload, dict) else payload
-    values = [h["validation"] for h in entries if "validation" in h]
+    values = [h["validation"] for h in stage_history(stage) if "validation" in h]
     return values[-1] if values else None
 
 
