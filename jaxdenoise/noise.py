@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from jaxdenoise.mesh import mean_edge_length
+from jaxdenoise.mesh import mean_edge_length, unique_edges
 
 #: Standard deviation over mean edge length of each CNR noise level.
 LEVELS = {"n1": 0.1, "n2": 0.2, "n3": 0.3}
@@ -43,9 +43,8 @@ def _smoothed_field(faces: np.ndarray, n_vertex: int, used: np.ndarray, passes: 
     """``[n_vertex]`` zero-mean, unit-variance scalar field on the used vertices: white noise
     averaged ``passes`` times over each vertex's one ring (itself included), so its correlation
     length grows like sqrt(passes) edges."""
-    rows = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    rows = np.concatenate([rows, rows[:, ::-1]])
-    rows = np.unique(rows, axis=0)  # each undirected edge once per direction
+    edges = unique_edges(faces)
+    rows = np.concatenate([edges, edges[:, ::-1]])  # each undirected edge once per direction
     count = np.bincount(rows[:, 0], minlength=n_vertex) + 1.0
     field = rng.normal(0.0, 1.0, size=n_vertex)
     field[~used] = 0.0
