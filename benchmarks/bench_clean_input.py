@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_quality import load_any, model_sha256
-from benchmarks.common import meshes_or_say_why, write_results
+from benchmarks.common import meshes_or_say_why, result_name, write_results
 from jaxdenoise import facet_graph, mesh, metrics, pipeline
 from jaxdenoise.datasets import CNRDataset
 
@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", type=Path, nargs="*", help="model files or checkpoints (default: bundled)")
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
-    parser.add_argument("--name", default="clean_input",
+    parser.add_argument("--name", type=result_name, default="clean_input",
                         help="the results file, benchmarks/results/NAME.json (default: clean_input, the bundled "
                              "model's, which the model card reads)")
     args = parser.parse_args(argv)

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import RESULTS, meshes_or_say_why, write_results
+from benchmarks.common import RESULTS, meshes_or_say_why, result_name, write_results
 from jaxdenoise import baselines, mesh, metrics, pipeline, train, unet, weights
 from jaxdenoise.datasets import CNRDataset
 
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
-    parser.add_argument("--name", default="quality",
+    parser.add_argument("--name", type=result_name, default="quality",
                         help="results in benchmarks/results/NAME.json and NAME.md (a candidate model: not 'quality')")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()

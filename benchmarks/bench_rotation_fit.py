@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from benchmarks.common import meshes_or_say_why, write_results
+from benchmarks.common import meshes_or_say_why, result_name, write_results
 from jaxdenoise import io, noise, train, unet
 
 SETTINGS = {"no_rotation": ("none", False), "rotation": ("none", True), "rotation_in_frame": ("principal_axes", True)}
@@ -51,7 +51,7 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=400)
     parser.add_argument("--mesh", default="fandisk")
     parser.add_argument("--settings", nargs="+", choices=tuple(SETTINGS), default=list(SETTINGS))
-    parser.add_argument("--name", default="rotation_fit", help="the results file: benchmarks/results/NAME.json")
+    parser.add_argument("--name", type=result_name, default="rotation_fit", help="the results file: benchmarks/results/NAME.json")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
     if root is None:

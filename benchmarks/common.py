@@ -9,10 +9,12 @@ so that every number quoted in README can be traced to a row.
 
 from __future__ import annotations
 
+import argparse
 import datetime
 import json
 import os
 import platform
+import re
 import statistics
 import sys
 import time
@@ -88,6 +90,15 @@ def timed(fn) -> tuple[float, object]:
     start = time.perf_counter()
     out = fn()
     return time.perf_counter() - start, out
+
+
+def result_name(text: str) -> str:
+    """An argparse ``type`` for ``--name NAME`` options: a plain file stem, so that
+    ``benchmarks/results/NAME.json`` stays in that folder."""
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", text):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a results name: use letters, digits, '_', '-' or '.', with no folder")
+    return text
 
 
 def write_results(name: str, rows: list[dict], extra: dict | None = None) -> Path:

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 from flax import serialization
 
-from benchmarks.common import write_results
+from benchmarks.common import result_name, write_results
 from jaxdenoise import train
 
 
@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run", type=Path)
     parser.add_argument("baseline", type=Path)
-    parser.add_argument("--name", required=True)
+    parser.add_argument("--name", type=result_name, required=True)
     parser.add_argument("--window", type=int, default=250)
     parser.add_argument("--note", default="", help="what the reader must know, kept in the result file")
     args = parser.parse_args(argv)

@@ -1,0 +1,13 @@
+"""Benchmarks' ``--name NAME`` options write benchmarks/results/NAME.json and nothing else."""
+
+import pytest
+
+from benchmarks import bench_clean_input
+
+
+@pytest.mark.parametrize("name", ["../outside", "", "sub/dir", "two words"])
+def test_a_results_name_with_a_folder_or_nothing_in_it_is_refused(name, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_clean_input.main(["--name", name])
+    assert stop.value.code == 2
+    assert "is not a results name" in capsys.readouterr().err
