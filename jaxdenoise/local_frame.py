@@ -15,7 +15,8 @@ convolution sees every neighbour ``j`` in the frame of the face it is aggregated
 
 - the third axis is the mean of the noisy normals over the neighbourhood (the face itself
   included), so a face on a flat part sees its neighbours' normals near ``+z`` whatever the
-  orientation of the part;
+  orientation of the part; with ``rings=2`` the one-ring sums are summed again over the
+  one-ring, a wider mean whose axis jitters less from face to face at high noise;
 - the first axis is a reference direction projected on the plane normal to the third: the first
   principal axis of the barycentres (or the second, where the first is within 30 degrees of the
   third), so the frame turns with the mesh.
@@ -42,14 +43,20 @@ def _unit(v: jnp.ndarray) -> jnp.ndarray:
     return v * jax.lax.rsqrt(jnp.maximum(jnp.sum(v * v, axis=-1, keepdims=True), 1e-24))
 
 
-def local_frames(features: jnp.ndarray, graph: PaddedGraph) -> jnp.ndarray:
+def local_frames(features: jnp.ndarray, graph: PaddedGraph, rings: int = 1) -> jnp.ndarray:
     """``[n_pad, 3, 3]`` rotations ``R_i`` (rows: the face's axes) from ``[normal, barycentre]``
-    features; identity on padding rows. See the module docstring."""
+    features; identity on padding rows. ``rings`` one-ring sums make the third axis. See the
+    module docstring."""
+    if rings < 1:
+        raise ValueError(f"rings must be at least 1, got {rings}")
     features = jax.lax.stop_gradient(features)
     normals, centres = features[:, :3], features[:, 3:6]
     mask = graph.node_mask
-    summed = jax.ops.segment_sum(normals[graph.senders], graph.receivers, num_segments=normals.shape[0],
-                                 indices_are_sorted=True)
+    # Padding rows and edges are zero, so repeated sums stay on the real faces.
+    summed = jnp.where(mask[:, None], normals, 0.0)
+    for _ in range(rings):
+        summed = jax.ops.segment_sum(summed[graph.senders], graph.receivers, num_segments=normals.shape[0],
+                                     indices_are_sorted=True)
     z = _unit(jnp.where(mask[:, None], summed, jnp.array([0.0, 0.0, 1.0], summed.dtype)))
     axes = frames.principal_axes(centres, mask)
     first_sine = jnp.linalg.norm(jnp.cross(z, axes[0]), axis=-1, keepdims=True)

@@ -57,6 +57,10 @@ class UNetConfig:
         or ``"local"``: the first convolution sees each neighbour in the frame of the face it is
         aggregated into (:mod:`jaxdenoise.local_frame`), so every crease arrives in the same
         orientation, and each face's normal is rotated back from its frame (not multi-scale).
+      frame_rings: with ``frame="local"``, how many one-ring sums of the noisy normals make each
+        face's third axis (1: its neighbourhood's mean). At He initialisation one ring helped at
+        n1 and hurt at n2/n3 (``benchmarks/results/quality_he_local_frame.json``); a wider mean
+        tilts less with the noise, so neighbouring frames agree better.
       head_sees_normal: the level-0 head also gets each face's own input normal (a deviation from
         the paper, off by default). A FeaSt convolution averages over the face's whole
         neighbourhood (about 13 faces, the face itself among them), so otherwise a face's own
@@ -109,6 +113,7 @@ class UNetConfig:
     negative_slope: float = 0.1
     checkpoint: bool = True
     frame: str = "none"
+    frame_rings: int = 1
     head_sees_normal: bool = False
     assignment_init_std: float = fst.WEIGHT_STD
     barycentre_features: bool = True
@@ -133,6 +138,8 @@ class UNetConfig:
             raise ValueError(f"prefilter={self.prefilter!r} adds {3 * self.extra_vectors} inputs to the 6 of "
                              f"[normal, barycentre]: in_features must be at least {6 + 3 * self.extra_vectors}, "
                              f"got {self.in_features}")
+        if self.frame_rings < 1:
+            raise ValueError(f"frame_rings must be at least 1, got {self.frame_rings}")
         if self.frame == "local" and self.multi_scale:
             raise ValueError("frame='local' gives the faces frames, not the coarse clusters: no multi_scale with it")
         fst._check(self.assignment, self.layout)
@@ -288,7 +295,7 @@ def apply(
     else:
         back = lambda normals: normals  # noqa: E731
     if config.frame == "local":
-        rotation = local_frame.local_frames(features, g0)
+        rotation = local_frame.local_frames(features, g0, config.frame_rings)
         features, per_edge = local_frame.edge_features(features, g0, rotation, config.extra_vectors)
         if not config.barycentre_features:
             per_edge = per_edge.at[:, 3:6].set(0.0)

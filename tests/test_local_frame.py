@@ -40,6 +40,32 @@ def test_frames_are_rotations_whose_third_axis_is_the_mean_neighbourhood_normal(
     assert offsets.mean() == pytest.approx(1.0, rel=1e-4)
 
 
+def test_two_ring_frames_take_the_mean_of_the_one_ring_sums_and_ignore_padding(example):
+    features = np.asarray(example.features)
+    g0 = example.hierarchy.graphs[0]
+    n = example.n_faces
+    senders, receivers = np.asarray(g0.senders), np.asarray(g0.receivers)
+    real = np.asarray(g0.node_mask)[receivers]
+    once = np.zeros((features.shape[0], 3))
+    np.add.at(once, receivers[real], features[senders[real], :3])
+    twice = np.zeros_like(once)
+    np.add.at(twice, receivers[real], once[senders[real]])
+    expected = twice[:n] / np.linalg.norm(twice[:n], axis=1, keepdims=True)
+    # Garbage in the padding rows must not leak into the real faces' frames.
+    dirty = features.copy()
+    dirty[n:] = 1e3
+    rotation = np.asarray(local_frame.local_frames(jnp.asarray(dirty), g0, rings=2))
+    np.testing.assert_allclose(rotation[:n, 2], expected, atol=1e-5)
+    np.testing.assert_allclose(np.linalg.det(rotation[:n]), 1.0, atol=1e-5)
+    # The wider mean differs from the one-ring mean on this noisy shape.
+    one_ring = np.asarray(local_frame.local_frames(jnp.asarray(features), g0))
+    assert np.abs(one_ring[:n, 2] - rotation[:n, 2]).max() > 1e-3
+    with pytest.raises(ValueError, match="rings must be at least 1, got 0"):
+        local_frame.local_frames(jnp.asarray(features), g0, rings=0)
+    with pytest.raises(ValueError, match="frame_rings must be at least 1, got 0"):
+        unet.UNetConfig(frame="local", frame_rings=0)
+
+
 @pytest.mark.parametrize("assignment", ["paper", "translation_invariant"])
 def test_feast_on_per_edge_inputs_is_feast_when_every_edge_brings_the_sender(example, assignment):
     g0 = example.hierarchy.graphs[0]
