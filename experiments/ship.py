@@ -72,6 +72,11 @@ def _crease_sentence(model_sha: str) -> str:
             "(`benchmarks/results/clean_input.json`).")
 
 
+# Training steps in the authors' code (``../shared/docs/reference.md``): the default and an older setting.
+REFERENCE_STEPS = 20_000
+REFERENCE_STEPS_OLDER = 300_000
+
+
 def _final_validation(stage: dict) -> float | None:
     if not (CHECKPOINTS.parent.parent / stage["history"]).is_file():
         return None
@@ -83,8 +88,14 @@ def _length_sentence(stages: list) -> str:
     """How long the run was, stage by stage, and the validation at the end of each stage."""
     total = sum(s["steps"] for s in stages)
     ends = [_final_validation(s) for s in stages]
-    out = (f"It is a short run: {total:,} steps from scratch (the paper's setting is 20,000), in stages of "
-           + ", ".join(f"{s['steps']:,}" for s in stages) + ", listed above. ")
+    if total < REFERENCE_STEPS:
+        out = f"It is a short run: {total:,} steps from scratch (the reference's default is {REFERENCE_STEPS:,})"
+    else:
+        # Past the default, the run is still far from the older setting, and all but its first
+        # stage ran at restarted, decaying rates below the reference's constant 1e-3.
+        out = (f"It has {total:,} steps from scratch: past the reference's default of {REFERENCE_STEPS:,}, far short of "
+               f"its older setting of {REFERENCE_STEPS_OLDER:,}")
+    out += ", in stages of " + ", ".join(f"{s['steps']:,}" for s in stages) + ", listed above. "
     out += ("The models trained before it from the reference's initialisation (every weight N(0, 0.05)) stayed, "
             "whatever else changed, within 2-3 degrees of a plain neighbourhood mean of the noisy normals "
             "(`benchmarks/results/mean_filter.json`), their coarse levels starved of gradient "

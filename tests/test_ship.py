@@ -16,6 +16,9 @@ def test_length_sentence_sums_the_stages_and_reads_each_last_validation(tmp_path
     sentence = ship._length_sentence(stages)
     assert "3,500 steps from scratch" in sentence and "stages of 2,000, 1,500" in sentence
     assert "validation 9.50, 9.10 degrees at their ends" in sentence
+    assert sentence.startswith("It is a short run")
+    longer = stages + [{"steps": 17_000, "history": stages[1]["history"]}]
+    assert ship._length_sentence(longer).startswith("It has 20,500 steps from scratch: past the reference's default")
     stages[1]["history"] = str(tmp_path / "missing.json")
     assert "at their ends" not in ship._length_sentence(stages)
 
