@@ -17,6 +17,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 from flax import serialization
 
 from benchmarks.bench_learning_curve import stage_history
@@ -34,12 +35,38 @@ def sha256(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def model_bytes(checkpoint: Path, params, network) -> bytes:
+    """The model file to ship for ``checkpoint``: the one its run wrote beside it, byte for byte,
+    where that holds these very parameters and network; else a fresh serialisation.
+
+    Why: ``bench_quality`` scores the run's model file and records its SHA-256, and the card shows
+    those scores only for weights of that SHA. A fresh serialisation holds the same numbers but
+    may differ in bytes (a network option added since the run started is then written too)."""
+    beside = checkpoint.parent / weights.BUNDLED
+    if beside.is_file():
+        try:
+            their_params, their_network = weights.load_model(beside)
+        except weights.WeightsError:
+            their_params, their_network = None, None
+        if their_network == network and _same_arrays(their_params, params):
+            return beside.read_bytes()
+    return weights.model_to_bytes(params, network)
+
+
+def _same_arrays(a, b) -> bool:
+    if isinstance(a, dict) or isinstance(b, dict):
+        return (isinstance(a, dict) and isinstance(b, dict) and a.keys() == b.keys()
+                and all(_same_arrays(a[k], b[k]) for k in a))
+    return a is not None and b is not None and np.array_equal(np.asarray(a), np.asarray(b))
+
+
 def ship(checkpoint: Path, stages: Path = STAGES) -> Path:
     """Writes the checkpoint's parameters and network configuration as the bundled model, and
     ``provenance.json`` beside it (the training configuration, history summary and the file that
     lists the training stages, ``stages``)."""
     run = train.saved_run(serialization.msgpack_restore(checkpoint.read_bytes()))
-    path = weights.save_model(PACKAGE_WEIGHTS / weights.BUNDLED, run.params, run.network)
+    path = PACKAGE_WEIGHTS / weights.BUNDLED
+    path.write_bytes(model_bytes(checkpoint, run.params, run.network))
     validation = [(h["step"], h["validation"]) for h in run.history if "validation" in h]
     provenance = {
         "checkpoint": str(checkpoint),

@@ -3,7 +3,11 @@ crease errors from clean_input.json only for the very weights it describes."""
 
 import json
 
+import numpy as np
+from flax import serialization
+
 from experiments import ship
+from jaxdenoise import unet, weights
 
 
 def test_length_sentence_sums_the_stages_and_reads_each_last_validation(tmp_path):
@@ -34,3 +38,23 @@ def test_crease_sentence_only_for_rows_of_these_weights(tmp_path, monkeypatch):
     monkeypatch.setattr(ship, "CLEAN_INPUT", path)
     assert "10.0-12.0 degrees off on the faces next to a crease and 1.0-3.0" in ship._crease_sentence("aaa")
     assert ship._crease_sentence("ccc") == ""  # never another model's numbers
+
+
+def test_shipping_keeps_the_scored_model_file_when_it_holds_these_weights(tmp_path):
+    network = unet.UNetConfig(widths=(4, 4, 4), head_width=8)
+    params = {"down0": {"w": np.arange(6.0).reshape(2, 3)}, "head": {"b": np.ones(3)}}
+    checkpoint = tmp_path / "checkpoint.msgpack"
+    # A file as an older writer left it: the same numbers, without a network option added since.
+    payload = serialization.msgpack_restore(weights.model_to_bytes(params, network))
+    del payload["config"]["frame_rings"]
+    scored = serialization.msgpack_serialize(payload)
+    (tmp_path / "model.msgpack").write_bytes(scored)
+    assert scored != weights.model_to_bytes(params, network)
+    assert ship.model_bytes(checkpoint, params, network) == scored
+    # Other numbers, or another network: a fresh file of the checkpoint's own weights.
+    changed = {"down0": {"w": params["down0"]["w"] + 1e-6}, "head": params["head"]}
+    assert ship.model_bytes(checkpoint, changed, network) == weights.model_to_bytes(changed, network)
+    wider = unet.UNetConfig(widths=(4, 4, 8), head_width=8)
+    assert ship.model_bytes(checkpoint, params, wider) == weights.model_to_bytes(params, wider)
+    (tmp_path / "model.msgpack").write_bytes(b"not a model")
+    assert ship.model_bytes(checkpoint, params, network) == weights.model_to_bytes(params, network)
