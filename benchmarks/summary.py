@@ -206,7 +206,7 @@ def main() -> int:
         out.append("")
     for name in ("head_normal_vs_stage2", "sharp_vs_stage2", "assignment_spread_vs_paper", "assignment_ti_vs_paper",
                  "local_frame_vs_paper", "bilateral_local_vs_local_frame", "he_init_vs_paper", "he_cosine_vs_he_init",
-                 "he_local_frame_vs_he_init"):
+                 "he_local_frame_vs_he_init", "he_local_frame2_vs_he_local_frame", "he_local_frame2_vs_he_init"):
         paired = load(name)
         if not paired:
             continue
