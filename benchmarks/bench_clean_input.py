@@ -29,6 +29,16 @@ from jaxdenoise.datasets import CNRDataset
 CREASE = 20.0  # degrees
 
 
+def normals_graph_and_creases(original) -> tuple[np.ndarray, facet_graph.FacetGraph, np.ndarray]:
+    """A clean mesh's face normals, its extended facet graph, and which faces lie next to a crease
+    (over ``CREASE`` degrees to some neighbour in that graph)."""
+    faces = np.asarray(original.faces)
+    truth = mesh.face_normals_and_areas(np.asarray(original.vertices), faces)[0]
+    g = facet_graph.facet_graph(faces, kind="extended")
+    near = metrics.crease_angles(truth, np.asarray(g.senders), np.asarray(g.receivers)) > CREASE
+    return truth, g, near
+
+
 def raw_errors(params, config, noisy, truth_normals) -> np.ndarray:
     normals = pipeline.predict_normals(mesh.prepare(noisy), params, config)
     return metrics.angular_errors_of_normals(normals, truth_normals)
@@ -57,9 +67,7 @@ def main(argv=None) -> int:
     for name in names:  # each mesh, its creases and its noise once, for every model
         original = test.load_original(name)
         faces = np.asarray(original.faces)
-        truth = mesh.face_normals_and_areas(np.asarray(original.vertices), faces)[0]
-        g = facet_graph.facet_graph(faces, kind="extended")
-        near = metrics.crease_angles(truth, np.asarray(g.senders), np.asarray(g.receivers)) > CREASE
+        truth, g, near = normals_graph_and_creases(original)
         noisy = next(iter(test.fresh_pairs("n1", seed=2000, draws=1, names=[name]))).noisy
         for params, config, about in models:
             common = {"mesh": name, "faces": len(faces), "model": about["model"], "sha256": about["sha256"],

@@ -25,12 +25,12 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.bench_clean_input import normals_graph_and_creases
 from benchmarks.bench_quality import LEVELS, load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, write_results
-from jaxdenoise import facet_graph, mesh, metrics, pipeline
+from jaxdenoise import mesh, metrics, pipeline
 from jaxdenoise.datasets import CNRDataset
 
-CREASE = 20.0  # degrees, as bench_clean_input
 
 
 def mean_filter_passes(normals: np.ndarray, senders: np.ndarray, receivers: np.ndarray, passes: int) -> list[np.ndarray]:
@@ -72,10 +72,8 @@ def main(argv=None) -> int:
     for name in names:
         original = test.load_original(name)
         faces = np.asarray(original.faces)
-        truth = mesh.face_normals_and_areas(np.asarray(original.vertices), faces)[0]
-        g = facet_graph.facet_graph(faces, kind="extended")
+        truth, g, near = normals_graph_and_creases(original)
         senders, receivers = np.asarray(g.senders), np.asarray(g.receivers)
-        near = metrics.crease_angles(truth, senders, receivers) > CREASE
         parts = (("", slice(None)), ("_near_creases", near), ("_away_from_creases", ~near))
         for level in LEVELS:
             noisy = next(iter(test.fresh_pairs(level, seed=2000 + LEVELS.index(level), draws=1, names=[name]))).noisy
