@@ -60,7 +60,10 @@ class UNetConfig:
       frame_rings: with ``frame="local"``, how many one-ring sums of the noisy normals make each
         face's third axis (1: its neighbourhood's mean). At He initialisation one ring helped at
         n1 and hurt at n2/n3 (``benchmarks/results/quality_he_local_frame.json``); a wider mean
-        tilts less with the noise, so neighbouring frames agree better.
+        tilts less with the noise, so neighbouring frames agree better. Two rings (config
+        ``he_local_frame2``) took away both the n2/n3 penalty and the n1 gain, ending where the
+        principal-axis frame does, and were 0.9-3.6 degrees worse than one ring next to creases
+        (``quality_he_local_frame2.json``, ``clean_input_he_local_frame2.json``).
       head_sees_normal: the level-0 head also gets each face's own input normal (a deviation from
         the paper, off by default). A FeaSt convolution averages over the face's whole
         neighbourhood (about 13 faces, the face itself among them), so otherwise a face's own
