@@ -148,7 +148,9 @@ def card() -> str:
         "noise along the normals at n1-n3, levels mixed; where one of the three real noisy training files exists "
         "for the drawn mesh and level (bunny n2, fandisk n3, julius n2), it is used half the time. Held back for "
         "validation by a seeded draw: cad, casting, sheep. No test mesh was ever trained on.",
-        f"- Run: Adam {training['learning_rate']}, {training['patch_faces']}-face breadth-first patches, "
+        # Each stage names its own learning rate below; the last one's alone would mislead.
+        f"- Run: Adam{'' if len(stages) > 1 else ' ' + str(training['learning_rate'])}, "
+        f"{training['patch_faces']}-face breadth-first patches, "
         f"{training['sampled_faces']} sampled faces per step, a fresh random rotation per step, the L1 angle loss; "
         f"in {len(stages)} stage{'s' if len(stages) > 1 else ''} on the 2-core CPU "
         f"({sum(s['steps'] for s in stages):,} steps in all; "
