@@ -17,6 +17,7 @@ import json
 import sys
 from pathlib import Path
 
+import jax
 import numpy as np
 from flax import serialization
 
@@ -42,22 +43,17 @@ def model_bytes(checkpoint: Path, params, network) -> bytes:
     Why: ``bench_quality`` scores the run's model file and records its SHA-256, and the card shows
     those scores only for weights of that SHA. A fresh serialisation holds the same numbers but
     may differ in bytes (a network option added since the run started is then written too)."""
+    fresh = weights.model_to_bytes(params, network)
     beside = checkpoint.parent / weights.BUNDLED
-    if beside.is_file():
-        try:
-            their_params, their_network = weights.load_model(beside)
-        except weights.WeightsError:
-            their_params, their_network = None, None
-        if their_network == network and _same_arrays(their_params, params):
-            return beside.read_bytes()
-    return weights.model_to_bytes(params, network)
-
-
-def _same_arrays(a, b) -> bool:
-    if isinstance(a, dict) or isinstance(b, dict):
-        return (isinstance(a, dict) and isinstance(b, dict) and a.keys() == b.keys()
-                and all(_same_arrays(a[k], b[k]) for k in a))
-    return a is not None and b is not None and np.array_equal(np.asarray(a), np.asarray(b))
+    try:
+        their_params, their_network = weights.load_model(beside)
+    except weights.WeightsError:  # missing or not a model file
+        return fresh
+    same = (their_network == network
+            and jax.tree_util.tree_structure(their_params) == jax.tree_util.tree_structure(params)
+            and all(np.array_equal(np.asarray(a), np.asarray(b))
+                    for a, b in zip(jax.tree_util.tree_leaves(their_params), jax.tree_util.tree_leaves(params))))
+    return beside.read_bytes() if same else fresh
 
 
 def ship(checkpoint: Path, stages: Path = STAGES) -> Path:
