@@ -180,6 +180,21 @@ def main() -> int:
                        f"{np.mean(get('angular_error_raw_normals_near_creases')):.2f} | "
                        f"{np.mean([b[1] for b in best.values()]):.2f} |")
         out.append("")
+    generalisation = load("generalisation")
+    if generalisation:
+        out += ["## Training meshes against new ones", "", header(generalisation), "",
+                "Raw-normal error of the model over the best k-pass neighbourhood mean of the noisy normals, "
+                "the mean of that ratio per split and category (one fresh draw per mesh and level; "
+                "`fit`: trained on, `validation`: held back, `test`: synthetic/test). Equal ratios across "
+                "splits mean the model is not overfitting.", "",
+                "| split | category | meshes | " + " | ".join(generalisation["levels"]) + " |",
+                "|---|---|---|" + "---|" * len(generalisation["levels"])]
+        summary = [r for r in generalisation["rows"] if r["metric"] == "ratio_to_best_mean_filter_mean"]
+        for split, category in dict.fromkeys((r["split"], r["category"]) for r in summary):
+            cells = {r["level"]: r for r in summary if (r["split"], r["category"]) == (split, category)}
+            out.append(f"| {split} | {category or 'all'} | {next(iter(cells.values()))['meshes']} | "
+                       + " | ".join(f"{cells[lv]['value']:.3f}" for lv in generalisation["levels"]) + " |")
+        out.append("")
     signal = load("signal")
     if signal:
         layered = [r for r in signal["rows"] if "layer" in r]
