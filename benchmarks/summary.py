@@ -195,6 +195,18 @@ def main() -> int:
             out.append(f"| {split} | {category or 'all'} | {next(iter(cells.values()))['meshes']} | "
                        + " | ".join(f"{cells[lv]['value']:.3f}" for lv in generalisation["levels"]) + " |")
         out.append("")
+    capacity = load("fit_capacity")
+    if capacity:
+        out += ["## Fine-tuned on a few training meshes", "", header(capacity), "",
+                f"Ratio of the raw-normal error to the best k-pass mean filter's on {', '.join(capacity['meshes'])}, "
+                f"before and after {capacity['steps']} more steps on those meshes alone (learning rate "
+                f"{capacity['learning_rate']:g}, cosine).", "",
+                "| mesh | level | before | after |", "|---|---|---|---|"]
+        ratios = {(r["mesh"], r["level"], r["when"]): r["value"] for r in capacity["rows"]
+                  if r["metric"] == "ratio_to_best_mean_filter"}
+        for name, level in dict.fromkeys((m, lv) for m, lv, _ in ratios):
+            out.append(f"| {name} | {level} | {ratios[name, level, 'before']:.3f} | {ratios[name, level, 'after']:.3f} |")
+        out.append("")
     signal = load("signal")
     if signal:
         layered = [r for r in signal["rows"] if "layer" in r]

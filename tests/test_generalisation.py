@@ -50,3 +50,22 @@ def test_an_unknown_level_is_refused_by_name(capsys):
         bench_generalisation.main(["--levels", "n1,n9"])
     assert stop.value.code == 2
     assert "n9" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("argv, word", [(["--steps", "0"], "--steps"), (["--learning-rate", "-1"], "--learning-rate")])
+def test_fit_capacity_refuses_a_run_that_cannot_train(argv, word, capsys):
+    from benchmarks import bench_fit_capacity
+
+    with pytest.raises(SystemExit) as stop:
+        bench_fit_capacity.main(argv)
+    assert stop.value.code == 2
+    assert word in capsys.readouterr().err
+
+
+def test_fit_capacity_names_a_mesh_that_is_not_a_training_mesh(shared_meshes, capsys):
+    from benchmarks import bench_fit_capacity
+
+    with pytest.raises(SystemExit) as stop:
+        bench_fit_capacity.main(["--meshes", "joint"])  # a test mesh: never trained on
+    assert stop.value.code == 2
+    assert "joint" in capsys.readouterr().err

@@ -1,0 +1,89 @@
+"""Can the network beat a neighbourhood mean filter on a mesh at all? Fine-tune on a few meshes and
+measure there.
+
+    python -m benchmarks.bench_fit_capacity [--model PATH] [--meshes face,bumpy_cube] [--steps 600]
+
+``bench_generalisation`` finds the bundled model no better than the best k-pass mean of the noisy
+normals on smooth and detailed meshes, even on those it was trained on (ratio 0.95-1.05). Either
+the network cannot do better there (its inputs or its capacity), or the training over 21 meshes
+has not got it there (steps, optimisation). This tells them apart: it continues training the
+model (the lineage's setting, ``experiments.configs.he_long.cosine_stage``: patches of 20k faces,
+fresh noise at n1-n3 and a fresh rotation every step, cosine from ``--learning-rate``) on the
+chosen training meshes only, then scores the raw normals on them again with
+``bench_generalisation``'s draws (fresh noise, not the training's), before and after.
+
+- The ratio falling well below 1: the network can beat the filter on these meshes; the joint
+  training has not fitted them.
+- The ratio staying near 1: more training of this network will not beat the filter there.
+
+Writes ``benchmarks/results/fit_capacity.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.bench_generalisation import SEED, errors_on
+from benchmarks.bench_quality import BUNDLED, LEVELS, load_any, model_sha256
+from benchmarks.common import meshes_or_say_why, write_results
+from experiments.configs.he_long import cosine_stage
+from jaxdenoise import pipeline, train
+from jaxdenoise.datasets import CNRDataset
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, default=BUNDLED, help="the model file to start from (default: bundled)")
+    parser.add_argument("--meshes", default="face,bumpy_cube", help="comma-separated synthetic/train originals")
+    parser.add_argument("--steps", type=int, default=600)
+    parser.add_argument("--learning-rate", type=float, default=1e-4)
+    args = parser.parse_args(argv)
+    if args.steps < 1:
+        parser.error(f"--steps must be at least 1, got {args.steps}")
+    if not args.learning_rate > 0:
+        parser.error(f"--learning-rate must be positive, got {args.learning_rate}")
+    root = meshes_or_say_why()
+    if root is None:
+        return 0
+    names = args.meshes.split(",")
+    dataset = CNRDataset(root / "synthetic", "train")
+    missing = [n for n in names if n not in dataset.originals]
+    if missing:
+        parser.error(f"not in synthetic/train: {missing}; it has {sorted(dataset.originals)}")
+    pipeline.enable_compilation_cache()
+    config = cosine_stage(str(args.model), steps=args.steps, learning_rate=args.learning_rate, example_seed=0).train
+    # No validation and no checkpoints on disk: the scores below are the measure.
+    config = dataclasses.replace(config, validation_every=0, checkpoint_every_s=1e9)
+    meshes = train.load_cnr_meshes(root / "synthetic", names=names)
+    before, network, described = load_any(args.model)
+    with tempfile.TemporaryDirectory() as scratch:
+        result = train.train(config, meshes, (), scratch, resume=False)
+    losses = [h["loss"] for h in result.history if "loss" in h]
+    rows = []
+    for label, params in (("before", before), ("after", result.params)):
+        for level in LEVELS:
+            for name in names:
+                pair = next(iter(dataset.fresh_pairs(level, seed=SEED + LEVELS.index(level), draws=1, names=[name])))
+                errors = errors_on(params, network, pair.original, pair.noisy)
+                common = {"mesh": name, "faces": len(pair.original.faces), "level": level, "when": label,
+                          "fine_tune_steps": args.steps, "start_model": described, "sha256": model_sha256(args.model)}
+                rows += [{"metric": key, "value": value, "unit": "1" if key.startswith("ratio") else "deg", **common}
+                         for key, value in errors.items() if value is not None]
+                print(f"{label:6s} {name:12s} {level}  mean filter {errors['best_mean_filter']:5.2f}  model "
+                      f"{errors['raw_normals']:5.2f}  ratio {errors['ratio_to_best_mean_filter'] or float('nan'):.3f}", flush=True)
+    window = max(1, len(losses) // 10)
+    extra = {"meshes": names, "steps": args.steps, "learning_rate": args.learning_rate,
+             "training_loss_first_tenth": float(np.mean(losses[:window])) if losses else None,
+             "training_loss_last_tenth": float(np.mean(losses[-window:])) if losses else None}
+    path = write_results("fit_capacity", rows, extra)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
