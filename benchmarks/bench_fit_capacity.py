@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_generalisation import SEED, errors_on
+from benchmarks.bench_generalisation import SEED, errors_on, ratio_text
 from benchmarks.bench_quality import BUNDLED, LEVELS, load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, write_results
 from experiments.configs.he_long import cosine_stage
@@ -75,7 +75,7 @@ def main(argv=None) -> int:
                 rows += [{"metric": key, "value": value, "unit": "1" if key.startswith("ratio") else "deg", **common}
                          for key, value in errors.items() if value is not None]
                 print(f"{label:6s} {name:12s} {level}  mean filter {errors['best_mean_filter']:5.2f}  model "
-                      f"{errors['raw_normals']:5.2f}  ratio {errors['ratio_to_best_mean_filter'] or float('nan'):.3f}", flush=True)
+                      f"{errors['raw_normals']:5.2f}  ratio {ratio_text(errors['ratio_to_best_mean_filter'])}", flush=True)
     window = max(1, len(losses) // 10)
     extra = {"meshes": names, "steps": args.steps, "learning_rate": args.learning_rate,
              "training_loss_first_tenth": float(np.mean(losses[:window])) if losses else None,

@@ -73,6 +73,10 @@ def errors_on(params, config, original, noisy) -> dict[str, float]:
     return out
 
 
+def ratio_text(ratio: float | None) -> str:
+    return "none (the filter is exact)" if ratio is None else f"{ratio:.3f}"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
@@ -90,9 +94,14 @@ def main(argv=None) -> int:
     pipeline.enable_compilation_cache()
     params, config, described = load_any(args.model)
     about = {"model": described, "sha256": model_sha256(args.model)}
-    splits = split_names(root, args.validation_meshes, args.seed)
+    if args.validation_meshes < 0:
+        parser.error(f"--validation-meshes must be 0 or more, got {args.validation_meshes}")
+    try:
+        splits = split_names(root, args.validation_meshes, args.seed)
+    except ValueError as error:  # more meshes held back than there are
+        parser.error(str(error))
     datasets = {"train": CNRDataset(root / "synthetic", "train"), "test": CNRDataset(root / "synthetic", "test")}
-    categories = train._manifest_categories(root / "synthetic")
+    categories = train.manifest_categories(root / "synthetic")
     rows = []
     for split, names in splits.items():
         dataset = datasets["test" if split == "test" else "train"]
@@ -108,7 +117,7 @@ def main(argv=None) -> int:
                          for key, value in errors.items()]
                 print(f"{split:10s} {name:14s} {level}  noisy {errors['noisy']:5.2f}  mean filter "
                       f"{errors['best_mean_filter']:5.2f}  model {errors['raw_normals']:5.2f}  ratio "
-                      f"{errors['ratio_to_best_mean_filter']}", flush=True)
+                      f"{ratio_text(errors['ratio_to_best_mean_filter'])}", flush=True)
             # Per split and per split and category: the splits mix CAD, smooth and detailed meshes
             # differently, and the model gains far more over a mean filter on CAD meshes.
             groups = {None: [e for _, e in per_mesh]}

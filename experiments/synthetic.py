@@ -42,7 +42,7 @@ def load_data(config: ExperimentConfig) -> tuple[list, list]:
     real: dict = {}
     for pair in test_split:
         real.setdefault(pair.name, {})[pair.level] = pair.noisy
-    categories = train._manifest_categories(Path(config.data))
+    categories = train.manifest_categories(Path(config.data))
     test = [train.training_mesh(n, test_split.load_original(n), real.get(n), categories.get(n)) for n in sorted(test_split.originals)]
     return training, test
 

@@ -247,14 +247,14 @@ def load_cnr_meshes(root: str | os.PathLike, names: Sequence[str] | None = None)
     real: dict[str, dict] = {}
     for pair in dataset:
         real.setdefault(pair.name, {})[pair.level] = pair.noisy
-    category = _manifest_categories(Path(root))
+    category = manifest_categories(Path(root))
     return [
         training_mesh(name, dataset.load_original(name), real.get(name), category.get(name))
         for name in sorted(dataset.originals)
     ]
 
 
-def _manifest_categories(root: Path) -> dict[str, str]:
+def manifest_categories(root: Path) -> dict[str, str]:
     """``{mesh name: category}`` from ``MANIFEST.tsv`` beside or above ``root``, if there is one."""
     for folder in (root, root.parent):
         manifest = folder / "MANIFEST.tsv"

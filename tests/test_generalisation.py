@@ -69,3 +69,10 @@ def test_fit_capacity_names_a_mesh_that_is_not_a_training_mesh(shared_meshes, ca
         bench_fit_capacity.main(["--meshes", "joint"])  # a test mesh: never trained on
     assert stop.value.code == 2
     assert "joint" in capsys.readouterr().err
+
+
+def test_holding_back_more_meshes_than_there_are_is_refused_with_the_numbers(shared_meshes, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_generalisation.main(["--validation-meshes", "500"])
+    assert stop.value.code == 2
+    assert "500" in capsys.readouterr().err
