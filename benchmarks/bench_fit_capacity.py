@@ -56,11 +56,11 @@ def main(argv=None) -> int:
     if missing:
         parser.error(f"not in synthetic/train: {missing}; it has {sorted(dataset.originals)}")
     pipeline.enable_compilation_cache()
-    config = cosine_stage(str(args.model), steps=args.steps, learning_rate=args.learning_rate, example_seed=0).train
-    # No validation and no checkpoints on disk: the scores below are the measure.
-    config = dataclasses.replace(config, validation_every=0, checkpoint_every_s=1e9)
-    meshes = train.load_cnr_meshes(root / "synthetic", names=names)
     before, network, described = load_any(args.model)
+    config = cosine_stage(str(args.model), steps=args.steps, learning_rate=args.learning_rate, example_seed=0).train
+    # The model's own network; no validation and no checkpoints on disk: the scores below are the measure.
+    config = dataclasses.replace(config, network=network, validation_every=0, checkpoint_every_s=1e9)
+    meshes = train.load_cnr_meshes(root / "synthetic", names=names)
     with tempfile.TemporaryDirectory() as scratch:
         result = train.train(config, meshes, (), scratch, resume=False)
     losses = [h["loss"] for h in result.history if "loss" in h]

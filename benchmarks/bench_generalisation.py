@@ -46,10 +46,11 @@ PASSES = 4
 
 def split_names(root: Path, validation_meshes: int, seed: int) -> dict[str, list[str]]:
     """``{"fit": [...], "validation": [...], "test": [...]}``: mesh names per split."""
-    training = train.load_cnr_meshes(root / "synthetic")
+    # split_validation draws positions in train.load_cnr_meshes' list, which is sorted by name, so
+    # the sorted names give the training's split without loading a mesh.
+    training = sorted(CNRDataset(root / "synthetic", "train").originals)
     fit, held = train.split_validation(training, validation_meshes, seed)
-    test = CNRDataset(root / "synthetic", "test")
-    return {"fit": [m.name for m in fit], "validation": [m.name for m in held], "test": sorted(test.originals)}
+    return {"fit": fit, "validation": held, "test": sorted(CNRDataset(root / "synthetic", "test").originals)}
 
 
 def errors_on(params, config, original, noisy) -> dict[str, float]:
