@@ -273,8 +273,9 @@ def manifest_categories(root: Path) -> dict[str, str]:
     return {}
 
 
-def split_validation(meshes: Sequence[TrainingMesh], count: int, seed: int = 0) -> tuple[list, list]:
-    """``(train, validation)``: ``count`` meshes held back, chosen by a seeded shuffle."""
+def split_validation(meshes: Sequence, count: int, seed: int = 0) -> tuple[list, list]:
+    """``(train, validation)``: ``count`` meshes held back, chosen by a seeded shuffle of their
+    positions (so a list of their names in the same order splits the same way)."""
     if count <= 0:
         return list(meshes), []
     if count >= len(meshes):
