@@ -309,3 +309,12 @@ def test_another_noise_kind_draws_fresh_noise_of_that_kind_even_where_a_real_fil
     along = np.einsum("ij,ij->i", offset, noise.vertex_normals(np.asarray(sphere.vertices), np.asarray(sphere.faces)))
     edges = np.asarray(sphere.edges_unique)
     assert np.corrcoef(along[edges[:, 0]], along[edges[:, 1]])[0, 1] > 0.8  # neighbours move together
+
+
+def test_split_validation_splits_names_as_it_splits_the_meshes_of_those_names():
+    names = [f"mesh{i:02d}" for i in range(12)]
+    meshes = [train.TrainingMesh(n, np.zeros((3, 3)), np.array([[0, 1, 2]])) for n in names]
+    fit, held = train.split_validation(meshes, 3, seed=5)
+    fit_names, held_names = train.split_validation(names, 3, seed=5)
+    assert [m.name for m in fit] == fit_names and [m.name for m in held] == held_names
+    assert len(held_names) == 3 and sorted(fit_names + held_names) == names
