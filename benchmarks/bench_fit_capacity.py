@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_generalisation import SEED, errors_on, ratio_text
+from benchmarks.bench_clean_input import normals_graph_and_creases
+from benchmarks.bench_generalisation import errors_on, noisy_version, ratio_text
 from benchmarks.bench_quality import BUNDLED, LEVELS, load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, write_results
 from experiments.configs.he_long import cosine_stage
@@ -64,14 +65,16 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as scratch:
         result = train.train(config, meshes, (), scratch, resume=False)
     losses = [h["loss"] for h in result.history if "loss" in h]
+    about = {"fine_tune_steps": args.steps, "start_model": described, "sha256": model_sha256(args.model)}
+    originals = {name: dataset.load_original(name) for name in names}
+    clean = {name: normals_graph_and_creases(original) for name, original in originals.items()}
+    noisy = {(name, level): noisy_version(name, original, level) for name, original in originals.items() for level in LEVELS}
     rows = []
     for label, params in (("before", before), ("after", result.params)):
         for level in LEVELS:
             for name in names:
-                pair = next(iter(dataset.fresh_pairs(level, seed=SEED + LEVELS.index(level), draws=1, names=[name])))
-                errors = errors_on(params, network, pair.original, pair.noisy)
-                common = {"mesh": name, "faces": len(pair.original.faces), "level": level, "when": label,
-                          "fine_tune_steps": args.steps, "start_model": described, "sha256": model_sha256(args.model)}
+                errors = errors_on(params, network, clean[name], noisy[name, level])
+                common = {"mesh": name, "faces": len(originals[name].faces), "level": level, "when": label, **about}
                 rows += [{"metric": key, "value": value, "unit": "1" if key.startswith("ratio") else "deg", **common}
                          for key, value in errors.items() if value is not None]
                 print(f"{label:6s} {name:12s} {level}  mean filter {errors['best_mean_filter']:5.2f}  model "

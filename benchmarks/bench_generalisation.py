@@ -38,7 +38,7 @@ from benchmarks.bench_mean_filter import mean_filter_passes
 from benchmarks.bench_quality import LEVELS, load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, write_results
 from jaxdenoise import mesh, metrics, pipeline, train
-from jaxdenoise.datasets import CNRDataset
+from jaxdenoise.datasets import CNRDataset, fresh_pairs
 
 SEED = 4000  # noise seeds 4000 + level index: draws no other benchmark uses
 PASSES = 4
@@ -53,12 +53,12 @@ def split_names(root: Path, validation_meshes: int, seed: int) -> dict[str, list
     return {"fit": fit, "validation": held, "test": sorted(CNRDataset(root / "synthetic", "test").originals)}
 
 
-def errors_on(params, config, original, noisy) -> dict[str, float]:
+def errors_on(params, config, clean, noisy) -> dict[str, float]:
     """The mean errors of the noisy normals, the best k-pass mean filter and the model's raw
-    normals against ``original``'s, over all faces and near creases."""
-    faces = np.asarray(original.faces)
-    truth, g, near = normals_graph_and_creases(original)
-    noisy_normals = mesh.face_normals_and_areas(np.asarray(noisy.vertices), faces)[0]
+    normals, over all faces and near creases. ``clean`` is
+    ``bench_clean_input.normals_graph_and_creases`` of the original, computed once per mesh."""
+    truth, g, near = clean
+    noisy_normals = mesh.face_normals_and_areas(np.asarray(noisy.vertices), np.asarray(noisy.faces))[0]
     filtered = mean_filter_passes(noisy_normals, np.asarray(g.senders), np.asarray(g.receivers), PASSES)
     filter_errors = [metrics.angular_errors_of_normals(f, truth) for f in filtered]
     best = filter_errors[int(np.argmin([e.mean() for e in filter_errors]))]
@@ -72,6 +72,12 @@ def errors_on(params, config, original, noisy) -> dict[str, float]:
         out["raw_normals_near_creases"] = float(model[near].mean())
         out["best_mean_filter_near_creases"] = float(best[near].mean())
     return out
+
+
+def noisy_version(name: str, original, level: str):
+    """This benchmark's noise draw of ``original`` at ``level`` (seeded as
+    ``CNRDataset.fresh_pairs`` seeds it, from the name, so it does not depend on which meshes run)."""
+    return fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
 
 
 def ratio_text(ratio: float | None) -> str:
@@ -89,14 +95,14 @@ def main(argv=None) -> int:
     unknown = [lv for lv in levels if lv not in LEVELS]
     if unknown:
         parser.error(f"unknown noise level(s) {unknown}; choose from {list(LEVELS)}")
+    if args.validation_meshes < 0:
+        parser.error(f"--validation-meshes must be 0 or more, got {args.validation_meshes}")
     root = meshes_or_say_why()
     if root is None:
         return 0
     pipeline.enable_compilation_cache()
     params, config, described = load_any(args.model)
     about = {"model": described, "sha256": model_sha256(args.model)}
-    if args.validation_meshes < 0:
-        parser.error(f"--validation-meshes must be 0 or more, got {args.validation_meshes}")
     try:
         splits = split_names(root, args.validation_meshes, args.seed)
     except ValueError as error:  # more meshes held back than there are
@@ -106,19 +112,23 @@ def main(argv=None) -> int:
     rows = []
     for split, names in splits.items():
         dataset = datasets["test" if split == "test" else "train"]
-        for level in levels:
-            per_mesh = []
-            for name in names:
-                pair = next(iter(dataset.fresh_pairs(level, seed=SEED + LEVELS.index(level), draws=1, names=[name])))
-                errors = errors_on(params, config, pair.original, pair.noisy)
-                per_mesh.append((categories.get(name), errors))
-                common = {"mesh": name, "faces": len(pair.original.faces), "level": level, "split": split,
+        per_level = {level: [] for level in levels}
+        for name in names:
+            # Each original is read, and its facet graph and creases found, once for every level.
+            original = dataset.load_original(name)
+            clean = normals_graph_and_creases(original)
+            for level in levels:
+                noisy = noisy_version(name, original, level)
+                errors = errors_on(params, config, clean, noisy)
+                per_level[level].append((categories.get(name), errors))
+                common = {"mesh": name, "faces": len(original.faces), "level": level, "split": split,
                           "category": categories.get(name), **about}
                 rows += [{"metric": key, "value": value, "unit": "1" if key.startswith("ratio") else "deg", **common}
                          for key, value in errors.items()]
                 print(f"{split:10s} {name:14s} {level}  noisy {errors['noisy']:5.2f}  mean filter "
                       f"{errors['best_mean_filter']:5.2f}  model {errors['raw_normals']:5.2f}  ratio "
                       f"{ratio_text(errors['ratio_to_best_mean_filter'])}", flush=True)
+        for level, per_mesh in per_level.items():
             # Per split and per split and category: the splits mix CAD, smooth and detailed meshes
             # differently, and the model gains far more over a mean filter on CAD meshes.
             groups = {None: [e for _, e in per_mesh]}

@@ -6,6 +6,7 @@ import pytest
 import trimesh
 
 from benchmarks import bench_generalisation
+from benchmarks.bench_clean_input import normals_graph_and_creases
 from jaxdenoise import unet
 
 CONFIG = unet.UNetConfig(widths=(8, 16, 16), head_width=32, m=4)
@@ -18,7 +19,7 @@ def params():
 
 def test_on_clean_input_the_noisy_error_is_zero_and_the_ratio_is_the_models_over_the_filters(params):
     cube = trimesh.creation.box().subdivide().subdivide()
-    errors = bench_generalisation.errors_on(params, CONFIG, cube, cube.copy())
+    errors = bench_generalisation.errors_on(params, CONFIG, normals_graph_and_creases(cube), cube.copy())
     assert errors["noisy"] == pytest.approx(0.0, abs=1e-4)
     # A mean filter blurs the cube's creases, so its error is positive and the ratio defined.
     assert errors["best_mean_filter"] > 1.0
@@ -30,7 +31,7 @@ def test_on_clean_input_the_noisy_error_is_zero_and_the_ratio_is_the_models_over
 def test_a_plane_the_filter_restores_exactly_has_no_ratio_and_no_creases(params):
     grid = np.stack(np.meshgrid(np.arange(6.0), np.arange(6.0)), -1).reshape(-1, 2)
     plane = trimesh.Trimesh(np.c_[grid, np.zeros(len(grid))], _grid_faces(6), process=False)
-    errors = bench_generalisation.errors_on(params, CONFIG, plane, plane.copy())
+    errors = bench_generalisation.errors_on(params, CONFIG, normals_graph_and_creases(plane), plane.copy())
     assert errors["best_mean_filter"] == pytest.approx(0.0, abs=1e-4)
     assert errors["ratio_to_best_mean_filter"] is None
     assert "raw_normals_near_creases" not in errors
