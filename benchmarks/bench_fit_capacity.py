@@ -16,6 +16,11 @@ chosen training meshes only, then scores the raw normals on them again with
   training has not fitted them.
 - The ratio staying near 1: more training of this network will not beat the filter there.
 
+With ``--filter-blend K`` the network fine-tuned gains the blend of the noisy normal and its
+1..K-pass neighbourhood means (``UNetConfig.filter_blend``, its weights starting at zero, so the
+"before" rows are the start model's) and the results go to ``fit_capacity_blendK.json``: whether
+offering the wide means lets the same 600 steps beat the filter where the plain head does not.
+
 Writes ``benchmarks/results/fit_capacity.json``.
 """
 
@@ -43,7 +48,11 @@ def main(argv=None) -> int:
     parser.add_argument("--meshes", default="face,bumpy_cube", help="comma-separated synthetic/train originals")
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--learning-rate", type=float, default=1e-4)
+    parser.add_argument("--filter-blend", type=int, default=0,
+                        help="fine-tune with UNetConfig.filter_blend = K (0: the start model's network as it is)")
     args = parser.parse_args(argv)
+    if args.filter_blend < 0:
+        parser.error(f"--filter-blend must be 0 (off) or a number of passes >= 1, got {args.filter_blend}")
     if args.steps < 1:
         parser.error(f"--steps must be at least 1, got {args.steps}")
     if not args.learning_rate > 0:
@@ -58,22 +67,27 @@ def main(argv=None) -> int:
         parser.error(f"not in synthetic/train: {missing}; it has {sorted(dataset.originals)}")
     pipeline.enable_compilation_cache()
     before, network, described = load_any(args.model)
+    if network.filter_blend and args.filter_blend:
+        parser.error(f"{args.model} already blends {network.filter_blend} passes: leave out --filter-blend")
+    tuned = network.replace(filter_blend=args.filter_blend) if args.filter_blend else network
     config = cosine_stage(str(args.model), steps=args.steps, learning_rate=args.learning_rate, example_seed=0).train
-    # The model's own network; no validation and no checkpoints on disk: the scores below are the measure.
-    config = dataclasses.replace(config, network=network, validation_every=0, checkpoint_every_s=1e9)
+    # The model's own network (or it with the blend); no validation and no checkpoints on disk:
+    # the scores below are the measure.
+    config = dataclasses.replace(config, network=tuned, validation_every=0, checkpoint_every_s=1e9)
     meshes = train.load_cnr_meshes(root / "synthetic", names=names)
     with tempfile.TemporaryDirectory() as scratch:
         result = train.train(config, meshes, (), scratch, resume=False)
     losses = [h["loss"] for h in result.history if "loss" in h]
-    about = {"fine_tune_steps": args.steps, "start_model": described, "sha256": model_sha256(args.model)}
+    about = {"fine_tune_steps": args.steps, "start_model": described, "sha256": model_sha256(args.model),
+             "filter_blend": args.filter_blend}
     originals = {name: dataset.load_original(name) for name in names}
     clean = {name: normals_graph_and_creases(original) for name, original in originals.items()}
     noisy = {(name, level): noisy_version(name, original, level) for name, original in originals.items() for level in LEVELS}
     rows = []
-    for label, params in (("before", before), ("after", result.params)):
+    for label, params, scored in (("before", before, network), ("after", result.params, tuned)):
         for level in LEVELS:
             for name in names:
-                errors = errors_on(params, network, clean[name], noisy[name, level])
+                errors = errors_on(params, scored, clean[name], noisy[name, level])
                 common = {"mesh": name, "faces": len(originals[name].faces), "level": level, "when": label, **about}
                 rows += [{"metric": key, "value": value, "unit": "1" if key.startswith("ratio") else "deg", **common}
                          for key, value in errors.items() if value is not None]
@@ -83,7 +97,8 @@ def main(argv=None) -> int:
     extra = {"meshes": names, "steps": args.steps, "learning_rate": args.learning_rate,
              "training_loss_first_tenth": float(np.mean(losses[:window])) if losses else None,
              "training_loss_last_tenth": float(np.mean(losses[-window:])) if losses else None}
-    path = write_results("fit_capacity", rows, extra)
+    extra["filter_blend"] = args.filter_blend
+    path = write_results(f"fit_capacity_blend{args.filter_blend}" if args.filter_blend else "fit_capacity", rows, extra)
     print(f"wrote {path}")
     return 0
 

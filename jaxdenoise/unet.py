@@ -104,6 +104,15 @@ class UNetConfig:
         run they end nearer the surface than direct heads (2.84 against 3.60 x 1e-3 of the
         diagonal), but still behind the single-scale update (1.67), which the pooled start
         already was (2.61; ``benchmarks/results/multiscale_start.json``).
+      filter_blend: 0 (the paper: the head gives the whole normal) or K >= 1: the level-0 head
+        also gives K + 1 weights per face, and its normal becomes the normalised sum of its own
+        output and those weights times the face's noisy normal and its 1, ..., K-pass
+        neighbourhood means (:func:`neighbourhood_means`). Why: the networks trained here stay
+        behind the best k-pass mean of the noisy normals on smooth and detailed meshes, even on
+        the meshes they were trained on and after 600 more steps on two of them alone (ratio
+        1.06-1.22, ``benchmarks/results/fit_capacity.json``): a wide mean is hard for the U-Net
+        to build from its features, and trivial to offer it. The blend weights start at zero, so
+        a network trained without them starts from exactly its old output.
     """
 
     m: int = 9
@@ -123,6 +132,7 @@ class UNetConfig:
     prefilter: str = "none"
     weight_init: str = "reference"
     coarse_heads: str = "direct"
+    filter_blend: int = 0
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -143,6 +153,11 @@ class UNetConfig:
                              f"got {self.in_features}")
         if self.frame_rings < 1:
             raise ValueError(f"frame_rings must be at least 1, got {self.frame_rings}")
+        if self.filter_blend < 0:
+            raise ValueError(f"filter_blend must be 0 (off) or a number of passes >= 1, got {self.filter_blend}")
+        if self.filter_blend and self.frame == "local":
+            raise ValueError("filter_blend blends normals in the input's coordinates, and frame='local' gives each face "
+                             "its own: use frame 'none' or 'principal_axes' with it")
         if self.frame == "local" and self.multi_scale:
             raise ValueError("frame='local' gives the faces frames, not the coarse clusters: no multi_scale with it")
         fst._check(self.assignment, self.layout)
@@ -185,7 +200,8 @@ def n_params(config: UNetConfig) -> int:
     convs = sum(fst.n_params(d, e, config.m, config.assignment) for d, e in conv_shapes(config).values())
     h = config.head_width
     heads = sum(d * h + h + h * 3 + 3 for d in head_inputs(config).values())
-    return convs + heads
+    blend = (h + 1) * (config.filter_blend + 1) if config.filter_blend else 0
+    return convs + heads + blend
 
 
 def _dense_init(key, d_in, d_out, std=fst.WEIGHT_STD):
@@ -216,6 +232,9 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
         }
         if name != "head0" and config.coarse_heads == "residual":  # starts at the pooled normals
             params[name]["out"] = jax.tree_util.tree_map(jnp.zeros_like, params[name]["out"])
+    if config.filter_blend:  # zero: the head's normal is at first its own output alone
+        params["head0"]["blend"] = {"w": jnp.zeros((config.head_width, config.filter_blend + 1), jnp.float32),
+                                    "b": jnp.zeros((config.filter_blend + 1,), jnp.float32)}
     return params
 
 
@@ -240,9 +259,36 @@ def unit(v: jnp.ndarray, eps: float = 1e-12) -> jnp.ndarray:
     return v * jax.lax.rsqrt(jnp.maximum(jnp.sum(v * v, axis=-1, keepdims=True), eps))
 
 
+def _head_hidden(params, x, slope):
+    return jax.nn.leaky_relu(x @ params["hidden"]["w"] + params["hidden"]["b"], slope)
+
+
 def _head_output(params, x, slope):
-    hidden = jax.nn.leaky_relu(x @ params["hidden"]["w"] + params["hidden"]["b"], slope)
-    return hidden @ params["out"]["w"] + params["out"]["b"]
+    return _head_hidden(params, x, slope) @ params["out"]["w"] + params["out"]["b"]
+
+
+def neighbourhood_means(normals: jnp.ndarray, graph: PaddedGraph, passes: int) -> jnp.ndarray:
+    """``[n_node_pad, 3] -> [n_node_pad, passes + 1, 3]``: the normals themselves, then their
+    normalised neighbourhood mean over ``graph`` (the facet graph's self-loops count each face once
+    in its own) after 1, 2, ..., ``passes`` passes. Zero on padding nodes."""
+    out, current = [normals], normals
+    for _ in range(passes):
+        summed = jax.ops.segment_sum(current[graph.senders], graph.receivers, num_segments=normals.shape[0],
+                                     indices_are_sorted=True)
+        current = jnp.where(graph.node_mask[:, None], unit(summed), 0.0)
+        out.append(current)
+    return jnp.stack(out, axis=1)
+
+
+def _blended_head(params, x, slope, bases):
+    """The level-0 head's unit normals; with ``bases`` ``[k, K+1, 3]`` (``filter_blend``) its
+    output plus its blend of them."""
+    hidden = _head_hidden(params, x, slope)
+    output = hidden @ params["out"]["w"] + params["out"]["b"]
+    if bases is not None:
+        weights = hidden @ params["blend"]["w"] + params["blend"]["b"]
+        output = output + jnp.einsum("kp,kpc->kc", weights, bases)
+    return unit(output)
 
 
 def _head(params, x, slope):
@@ -320,10 +366,13 @@ def apply(
 
     if config.head_sees_normal:  # appended last, so a head trained without it is the first rows
         x0 = jnp.concatenate([x0, features[:, :3]], axis=-1)
+    # The noisy normals in the frame the network works in, so the blend is there too.
+    bases = neighbourhood_means(features[:, :3], g0, config.filter_blend) if config.filter_blend else None
     if rows is None:
-        normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope), 0.0)
+        normals0 = jnp.where(g0.node_mask[:, None], _blended_head(params["head0"], x0, slope, bases), 0.0)
     else:
-        normals0 = jnp.where(g0.node_mask[rows][:, None], _head(params["head0"], x0[rows], slope), 0.0)
+        bases = None if bases is None else bases[rows]
+        normals0 = jnp.where(g0.node_mask[rows][:, None], _blended_head(params["head0"], x0[rows], slope, bases), 0.0)
     if rotation is not None:  # from each face's frame back to the input's coordinates
         normals0 = local_frame.to_world(normals0, rotation if rows is None else rotation[rows])
     if not config.multi_scale:

@@ -53,7 +53,8 @@ def test_an_unknown_level_is_refused_by_name(capsys):
     assert "n9" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("argv, word", [(["--steps", "0"], "--steps"), (["--learning-rate", "-1"], "--learning-rate")])
+@pytest.mark.parametrize("argv, word", [(["--steps", "0"], "--steps"), (["--learning-rate", "-1"], "--learning-rate"),
+                                        (["--filter-blend", "-1"], "--filter-blend")])
 def test_fit_capacity_refuses_a_run_that_cannot_train(argv, word, capsys):
     from benchmarks import bench_fit_capacity
 
