@@ -36,7 +36,7 @@ import numpy as np
 from benchmarks.bench_clean_input import normals_graph_and_creases
 from benchmarks.bench_mean_filter import mean_filter_passes
 from benchmarks.bench_quality import LEVELS, load_any, model_sha256
-from benchmarks.common import meshes_or_say_why, write_results
+from benchmarks.common import meshes_or_say_why, result_name, write_results
 from jaxdenoise import mesh, metrics, pipeline, train
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 
@@ -90,6 +90,8 @@ def main(argv=None) -> int:
     parser.add_argument("--levels", default=",".join(LEVELS), help="comma-separated noise levels (default: n1,n2,n3)")
     parser.add_argument("--validation-meshes", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0, help="the split's seed (TrainConfig.seed)")
+    parser.add_argument("--name", type=result_name, default="generalisation",
+                        help="writes benchmarks/results/NAME.json (default: generalisation)")
     args = parser.parse_args(argv)
     levels = args.levels.split(",")
     unknown = [lv for lv in levels if lv not in LEVELS]
@@ -148,7 +150,7 @@ def main(argv=None) -> int:
                       f"deg, ratio to the best mean filter "
                       f"{np.mean([e['ratio_to_best_mean_filter'] for e in group if e['ratio_to_best_mean_filter'] is not None]):.3f} "
                       f"over {len(group)} meshes", flush=True)
-    path = write_results("generalisation", rows, {"splits": splits, "levels": levels, "noise_seed": SEED, **about})
+    path = write_results(args.name, rows, {"splits": splits, "levels": levels, "noise_seed": SEED, **about})
     print(f"wrote {path}")
     return 0
 

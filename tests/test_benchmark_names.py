@@ -2,12 +2,13 @@
 
 import pytest
 
-from benchmarks import bench_clean_input
+from benchmarks import bench_clean_input, bench_generalisation
 
 
+@pytest.mark.parametrize("bench", [bench_clean_input, bench_generalisation])
 @pytest.mark.parametrize("name", ["../outside", "", "sub/dir", "two words"])
-def test_a_results_name_with_a_folder_or_nothing_in_it_is_refused(name, capsys):
+def test_a_results_name_with_a_folder_or_nothing_in_it_is_refused(bench, name, capsys):
     with pytest.raises(SystemExit) as stop:
-        bench_clean_input.main(["--name", name])
+        bench.main(["--name", name])
     assert stop.value.code == 2
     assert "is not a results name" in capsys.readouterr().err
