@@ -162,7 +162,11 @@ def card() -> str:
            "features (`jaxdenoise.unet.UNetConfig`)." if training["network"].get("head_sees_normal") else "")
         + (" `weight_init: he` scales each layer's initial weights to its width, so that the coarse levels "
            "get gradient from the start (`benchmarks/results/signal.json`)."
-           if training["network"].get("weight_init") == "he" else ""),
+           if training["network"].get("weight_init") == "he" else "")
+        + (f" `filter_blend: {training['network']['filter_blend']}` lets the level-0 head add a learned per-face "
+           f"blend of the face's noisy normal and its 1-{training['network']['filter_blend']}-pass neighbourhood "
+           "means to its output (`benchmarks/results/fit_capacity_blend4.json`)."
+           if training["network"].get("filter_blend") else ""),
         "- Validation (mean angle of the raw normals on the held-back meshes, degrees, by step): "
         + ", ".join(f"{s}: {v:.2f}" for s, v in provenance["validation_by_step"]) + ".",
         f"- SHA-256 of `model.msgpack`: `{model_sha}`.", "",
