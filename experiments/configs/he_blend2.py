@@ -1,0 +1,21 @@
+"""The next stage of the blending network, to be resumed across sessions: 6,000 more steps from
+the ``he_blend`` model (``experiments/checkpoints/he_blend/model.msgpack``), the learning rate
+restarted at 7e-5 and cosine-decayed to 7e-7, on new examples (``example_seed`` 7) and the same
+validation meshes and draws (``seed``) as the earlier stages.
+
+Why: ``he_blend`` gained where the plain network had stopped (validation 8.27 after 3,000 steps
+against 8.33; ``he_long5``'s 6,000 plain steps stayed at 8.30-8.47), so the blend is where more
+steps may still pay.
+"""
+
+from experiments.configs import ExperimentConfig
+from experiments.configs.he_blend import PASSES
+from experiments.configs.he_long import cosine_stage
+
+STAGE7 = "experiments/checkpoints/he_blend/model.msgpack"
+
+
+def get_config() -> ExperimentConfig:
+    config = cosine_stage(STAGE7, steps=6_000, learning_rate=7e-5, example_seed=7)
+    network = config.train.network.replace(filter_blend=PASSES)
+    return config.replace(train=config.train.replace(network=network))
