@@ -1,4 +1,4 @@
-"""The next stage of the blending network, to be resumed across sessions: 6,000 more steps from
+"""The next stage of the blending network, to be resumed across sessions: 3,000 more steps from
 the ``he_blend`` model (``experiments/checkpoints/he_blend/model.msgpack``), the learning rate
 restarted at 7e-5 and cosine-decayed to 7e-7, on new examples (``example_seed`` 7) and the same
 validation meshes and draws (``seed``) as the earlier stages.
@@ -16,6 +16,6 @@ STAGE7 = "experiments/checkpoints/he_blend/model.msgpack"
 
 
 def get_config() -> ExperimentConfig:
-    config = cosine_stage(STAGE7, steps=6_000, learning_rate=7e-5, example_seed=7)
+    config = cosine_stage(STAGE7, steps=3_000, learning_rate=7e-5, example_seed=7)
     network = config.train.network.replace(filter_blend=PASSES)
     return config.replace(train=config.train.replace(network=network))
