@@ -259,14 +259,6 @@ def unit(v: jnp.ndarray, eps: float = 1e-12) -> jnp.ndarray:
     return v * jax.lax.rsqrt(jnp.maximum(jnp.sum(v * v, axis=-1, keepdims=True), eps))
 
 
-def _head_hidden(params, x, slope):
-    return jax.nn.leaky_relu(x @ params["hidden"]["w"] + params["hidden"]["b"], slope)
-
-
-def _head_output(params, x, slope):
-    return _head_hidden(params, x, slope) @ params["out"]["w"] + params["out"]["b"]
-
-
 def neighbourhood_means(normals: jnp.ndarray, graph: PaddedGraph, passes: int) -> jnp.ndarray:
     """``[n_node_pad, 3] -> [n_node_pad, passes + 1, 3]``: the normals themselves, then their
     normalised neighbourhood mean over ``graph`` (the facet graph's self-loops count each face once
@@ -280,19 +272,19 @@ def neighbourhood_means(normals: jnp.ndarray, graph: PaddedGraph, passes: int) -
     return jnp.stack(out, axis=1)
 
 
-def _blended_head(params, x, slope, bases):
-    """The level-0 head's unit normals; with ``bases`` ``[k, K+1, 3]`` (``filter_blend``) its
-    output plus its blend of them."""
-    hidden = _head_hidden(params, x, slope)
+def _head_output(params, x, slope, bases=None):
+    """A dense head's output before normalising; with ``bases`` ``[k, K+1, 3]``
+    (``filter_blend``) plus its per-row blend of them."""
+    hidden = jax.nn.leaky_relu(x @ params["hidden"]["w"] + params["hidden"]["b"], slope)
     output = hidden @ params["out"]["w"] + params["out"]["b"]
     if bases is not None:
         weights = hidden @ params["blend"]["w"] + params["blend"]["b"]
         output = output + jnp.einsum("kp,kpc->kc", weights, bases)
-    return unit(output)
+    return output
 
 
-def _head(params, x, slope):
-    return unit(_head_output(params, x, slope))
+def _head(params, x, slope, bases=None):
+    return unit(_head_output(params, x, slope, bases))
 
 
 def mean_pool_normals(normals: jnp.ndarray, cluster: jnp.ndarray, coarse: PaddedGraph) -> jnp.ndarray:
@@ -369,10 +361,10 @@ def apply(
     # The noisy normals in the frame the network works in, so the blend is there too.
     bases = neighbourhood_means(features[:, :3], g0, config.filter_blend) if config.filter_blend else None
     if rows is None:
-        normals0 = jnp.where(g0.node_mask[:, None], _blended_head(params["head0"], x0, slope, bases), 0.0)
+        normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope, bases), 0.0)
     else:
         bases = None if bases is None else bases[rows]
-        normals0 = jnp.where(g0.node_mask[rows][:, None], _blended_head(params["head0"], x0[rows], slope, bases), 0.0)
+        normals0 = jnp.where(g0.node_mask[rows][:, None], _head(params["head0"], x0[rows], slope, bases), 0.0)
     if rotation is not None:  # from each face's frame back to the input's coordinates
         normals0 = local_frame.to_world(normals0, rotation if rows is None else rotation[rows])
     if not config.multi_scale:
