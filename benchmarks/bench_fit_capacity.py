@@ -18,7 +18,8 @@ chosen training meshes only, then scores the raw normals on them again with
 
 With ``--filter-blend K`` the network fine-tuned gains the blend of the noisy normal and its
 1..K-pass neighbourhood means (``UNetConfig.filter_blend``, its weights starting at zero, so the
-"before" rows are the start model's) and the results go to ``fit_capacity_blendK.json``: whether
+"before" rows are the start model's) and the results go to ``fit_capacity_blendK.json`` (as
+they do for a start model that already blends): whether
 offering the wide means lets the same 600 steps beat the filter where the plain head does not.
 
 Writes ``benchmarks/results/fit_capacity.json``.
@@ -79,7 +80,7 @@ def main(argv=None) -> int:
         result = train.train(config, meshes, (), scratch, resume=False)
     losses = [h["loss"] for h in result.history if "loss" in h]
     about = {"fine_tune_steps": args.steps, "start_model": described, "sha256": model_sha256(args.model),
-             "filter_blend": args.filter_blend}
+             "filter_blend": tuned.filter_blend}
     originals = {name: dataset.load_original(name) for name in names}
     clean = {name: normals_graph_and_creases(original) for name, original in originals.items()}
     noisy = {(name, level): noisy_version(name, original, level) for name, original in originals.items() for level in LEVELS}
@@ -96,9 +97,10 @@ def main(argv=None) -> int:
     window = max(1, len(losses) // 10)
     extra = {"meshes": names, "steps": args.steps, "learning_rate": args.learning_rate,
              "training_loss_first_tenth": float(np.mean(losses[:window])) if losses else None,
-             "training_loss_last_tenth": float(np.mean(losses[-window:])) if losses else None}
-    extra["filter_blend"] = args.filter_blend
-    path = write_results(f"fit_capacity_blend{args.filter_blend}" if args.filter_blend else "fit_capacity", rows, extra)
+             "training_loss_last_tenth": float(np.mean(losses[-window:])) if losses else None,
+             "filter_blend": tuned.filter_blend}
+    # A blending network's results never overwrite the plain one's, whether it gained the blend here or had it.
+    path = write_results(f"fit_capacity_blend{tuned.filter_blend}" if tuned.filter_blend else "fit_capacity", rows, extra)
     print(f"wrote {path}")
     return 0
 
