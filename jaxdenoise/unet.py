@@ -112,7 +112,10 @@ class UNetConfig:
         the meshes they were trained on and after 600 more steps on two of them alone (ratio
         1.06-1.22, ``benchmarks/results/fit_capacity.json``): a wide mean is hard for the U-Net
         to build from its features, and trivial to offer it. The blend weights start at zero, so
-        a network trained without them starts from exactly its old output.
+        a network trained without them starts from exactly its old output. With K = 4 the same
+        600 steps end at 0.96-1.00 (``fit_capacity_blend4.json``); 3,000 steps of the bundled
+        model with it on all the training meshes (config ``he_blend``) lowered every split's
+        ratio, but not the test bars on average (``quality_he_blend.md``).
     """
 
     m: int = 9
