@@ -148,11 +148,12 @@ def main() -> int:
         out += ["## The shipped model against the issue's bars", "", header(quality), "",
                 f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
         out += bars_table(quality["rows"]) + [""]
-    candidate = load("quality_he_blend")  # scored, not shipped
-    if candidate:
-        out += ["## A candidate model against the same bars (not shipped)", "", header(candidate), "",
-                f"Model: {candidate['model']}. Per mesh: `benchmarks/results/quality_he_blend.md`.", ""]
-        out += bars_table(candidate["rows"]) + [""]
+    for name in ("quality_he_blend", "quality_he_blend2"):  # scored, not shipped
+        candidate = load(name)
+        if candidate:
+            out += [f"## A candidate model against the same bars, not shipped (`{name}.json`)", "", header(candidate), "",
+                    f"Model: {candidate['model']}. Per mesh: `benchmarks/results/{name}.md`.", ""]
+            out += bars_table(candidate["rows"]) + [""]
     scans = load("scans")
     if scans:
         out += ["## Scans (no ground truth)", "", header(scans), "",
