@@ -1,4 +1,4 @@
-"""The next stage of the blending network, to be resumed across sessions: 3,000 more steps from
+"""The next stage of the blending network: 3,000 more steps from
 the ``he_blend`` model (``experiments/checkpoints/he_blend/model.msgpack``), the learning rate
 restarted at 7e-5 and cosine-decayed to 7e-7, on new examples (``example_seed`` 7) and the same
 validation meshes and draws (``seed``) as the earlier stages.
