@@ -156,8 +156,8 @@ class UNetConfig:
                              f"got {self.in_features}")
         if self.frame_rings < 1:
             raise ValueError(f"frame_rings must be at least 1, got {self.frame_rings}")
-        if self.filter_blend < 0:
-            raise ValueError(f"filter_blend must be 0 (off) or a number of passes >= 1, got {self.filter_blend}")
+        if isinstance(self.filter_blend, bool) or not isinstance(self.filter_blend, int) or self.filter_blend < 0:
+            raise ValueError(f"filter_blend must be 0 (off) or a whole number of passes >= 1, got {self.filter_blend!r}")
         if self.filter_blend and self.frame == "local":
             raise ValueError("filter_blend blends normals in the input's coordinates, and frame='local' gives each face "
                              "its own: use frame 'none' or 'principal_axes' with it")

@@ -100,7 +100,7 @@ def test_the_blend_adds_its_weights_to_the_parameter_count():
     assert counted == unet.n_params(config) == unet.n_params(CONFIG) + (1024 + 1) * 5
 
 
-@pytest.mark.parametrize("changes, words", [({"filter_blend": -1}, "-1"),
+@pytest.mark.parametrize("changes, words", [({"filter_blend": -1}, "-1"), ({"filter_blend": 2.5}, "2.5"),
                                             ({"filter_blend": 2, "frame": "local"}, "local")])
 def test_a_blend_that_cannot_work_is_refused_by_value(changes, words):
     with pytest.raises(ValueError, match=words):
