@@ -73,6 +73,18 @@ def test_fit_capacity_names_a_mesh_that_is_not_a_training_mesh(shared_meshes, ca
     assert "joint" in capsys.readouterr().err
 
 
+def test_fit_capacity_will_not_add_a_blend_to_a_model_that_already_blends(shared_meshes, tmp_path, capsys):
+    from benchmarks import bench_fit_capacity
+    from jaxdenoise import weights
+
+    config = unet.UNetConfig(filter_blend=2)
+    path = weights.save_model(tmp_path / "blending.msgpack", unet.init_params(jax.random.key(0), config), config)
+    with pytest.raises(SystemExit) as stop:
+        bench_fit_capacity.main(["--model", str(path), "--filter-blend", "4"])
+    assert stop.value.code == 2
+    assert "already blends 2 passes" in capsys.readouterr().err
+
+
 def test_holding_back_more_meshes_than_there_are_is_refused_with_the_numbers(shared_meshes, capsys):
     with pytest.raises(SystemExit) as stop:
         bench_generalisation.main(["--validation-meshes", "500"])
