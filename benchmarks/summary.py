@@ -66,14 +66,13 @@ def generalisation_section(name: str) -> list[str]:
     generalisation = load(name)
     if not generalisation:
         return []
-    out = []
-    out += [f"## Training meshes against new ones (`{name}.json`, {generalisation['model']})", "", header(generalisation), "",
-            "Raw-normal error of the model over the best k-pass neighbourhood mean of the noisy normals, "
-            "the mean of that ratio per split and category (one fresh draw per mesh and level; "
-            "`fit`: trained on, `validation`: held back, `test`: synthetic/test). Equal ratios across "
-            "splits mean the model is not overfitting.", "",
-            "| split | category | meshes | " + " | ".join(generalisation["levels"]) + " |",
-            "|---|---|---|" + "---|" * len(generalisation["levels"])]
+    out = [f"## Training meshes against new ones (`{name}.json`, {generalisation['model']})", "", header(generalisation), "",
+           "Raw-normal error of the model over the best k-pass neighbourhood mean of the noisy normals, "
+           "the mean of that ratio per split and category (one fresh draw per mesh and level; "
+           "`fit`: trained on, `validation`: held back, `test`: synthetic/test). Equal ratios across "
+           "splits mean the model is not overfitting.", "",
+           "| split | category | meshes | " + " | ".join(generalisation["levels"]) + " |",
+           "|---|---|---|" + "---|" * len(generalisation["levels"])]
     summary = [r for r in generalisation["rows"] if r["metric"] == "ratio_to_best_mean_filter_mean"]
     for split, category in dict.fromkeys((r["split"], r["category"]) for r in summary):
         cells = {r["level"]: r for r in summary if (r["split"], r["category"]) == (split, category)}
@@ -87,13 +86,12 @@ def capacity_section(name: str) -> list[str]:
     capacity = load(name)
     if not capacity:
         return []
-    out = []
     blend = f", filter_blend {capacity['filter_blend']}" if capacity.get("filter_blend") else ""
-    out += [f"## Fine-tuned on a few training meshes (`{name}.json`{blend})", "", header(capacity), "",
-            f"Ratio of the raw-normal error to the best k-pass mean filter's on {', '.join(capacity['meshes'])}, "
-            f"before and after {capacity['steps']} more steps on those meshes alone (learning rate "
-            f"{capacity['learning_rate']:g}, cosine).", "",
-            "| mesh | level | before | after |", "|---|---|---|---|"]
+    out = [f"## Fine-tuned on a few training meshes (`{name}.json`{blend})", "", header(capacity), "",
+           f"Ratio of the raw-normal error to the best k-pass mean filter's on {', '.join(capacity['meshes'])}, "
+           f"before and after {capacity['steps']} more steps on those meshes alone (learning rate "
+           f"{capacity['learning_rate']:g}, cosine).", "",
+           "| mesh | level | before | after |", "|---|---|---|---|"]
     ratios = {(r["mesh"], r["level"], r["when"]): r["value"] for r in capacity["rows"]
               if r["metric"] == "ratio_to_best_mean_filter"}
     for mesh_name, level in dict.fromkeys((m, lv) for m, lv, _ in ratios):

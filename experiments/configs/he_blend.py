@@ -10,8 +10,6 @@ stopped gaining (``he_long5``: 8.30-8.47 for 6,000 steps). The blend weights sta
 the run starts from exactly the bundled model's normals.
 """
 
-import dataclasses
-
 from experiments.configs import ExperimentConfig
 from experiments.configs.he_long import cosine_stage
 
@@ -19,7 +17,12 @@ STAGE6 = "experiments/checkpoints/he_long4/model.msgpack"
 PASSES = 4
 
 
-def get_config() -> ExperimentConfig:
-    config = cosine_stage(STAGE6, steps=3_000, learning_rate=1e-4, example_seed=6)
-    network = dataclasses.replace(config.train.network, filter_blend=PASSES)
+def blend_stage(init_from: str, steps: int, learning_rate: float, example_seed: int) -> ExperimentConfig:
+    """``cosine_stage``'s setting with the head blending ``PASSES`` passes of filtered normals."""
+    config = cosine_stage(init_from, steps=steps, learning_rate=learning_rate, example_seed=example_seed)
+    network = config.train.network.replace(filter_blend=PASSES)
     return config.replace(train=config.train.replace(network=network))
+
+
+def get_config() -> ExperimentConfig:
+    return blend_stage(STAGE6, steps=3_000, learning_rate=1e-4, example_seed=6)

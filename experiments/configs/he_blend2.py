@@ -9,13 +9,10 @@ steps may still pay.
 """
 
 from experiments.configs import ExperimentConfig
-from experiments.configs.he_blend import PASSES
-from experiments.configs.he_long import cosine_stage
+from experiments.configs.he_blend import blend_stage
 
 STAGE7 = "experiments/checkpoints/he_blend/model.msgpack"
 
 
 def get_config() -> ExperimentConfig:
-    config = cosine_stage(STAGE7, steps=3_000, learning_rate=7e-5, example_seed=7)
-    network = config.train.network.replace(filter_blend=PASSES)
-    return config.replace(train=config.train.replace(network=network))
+    return blend_stage(STAGE7, steps=3_000, learning_rate=7e-5, example_seed=7)
