@@ -146,7 +146,7 @@ def main() -> int:
         out += ["## The shipped model against the issue's bars", "", header(quality), "",
                 f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
         out += bars_table(quality["rows"]) + [""]
-    for name in ("quality_he_blend", "quality_he_blend2"):  # scored, not shipped
+    for name in ("quality_he_blend", "quality_he_blend2", "quality_he_blend3"):  # scored, not shipped
         candidate = load(name)
         if candidate:
             out += [f"## A candidate model against the same bars, not shipped (`{name}.json`)", "", header(candidate), "",

@@ -166,7 +166,11 @@ def card() -> str:
         + (f" `filter_blend: {training['network']['filter_blend']}` lets the level-0 head add a learned per-face "
            f"blend of the face's noisy normal and its 1-{training['network']['filter_blend']}-pass neighbourhood "
            "means to its output (`benchmarks/results/fit_capacity_blend4.json`)."
-           if training["network"].get("filter_blend") else ""),
+           if training["network"].get("filter_blend") else "")
+        + (f" `blend_bilateral: {training['network']['blend_bilateral']}` adds to that blend the face's normal "
+           f"after 1-{training['network']['blend_bilateral']} passes of bilateral normal filtering "
+           "(`jaxdenoise.unet.bilateral_passes`), which keeps sharp edges that a mean blurs."
+           if training["network"].get("blend_bilateral") else ""),
         "- Validation (mean angle of the raw normals on the held-back meshes, degrees, by step): "
         + ", ".join(f"{s}: {v:.2f}" for s, v in provenance["validation_by_step"]) + ".",
         f"- SHA-256 of `model.msgpack`: `{model_sha}`.", "",

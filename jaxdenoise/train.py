@@ -817,8 +817,9 @@ def initial_params(path: str | os.PathLike, template: dict) -> dict:
 
     Layers of ``template`` that the file lacks (the extra heads of a multi-scale network started
     from a single-scale one) keep their fresh values from ``template``. A head's hidden layer that
-    now has more inputs (``UNetConfig.head_sees_normal`` on a network trained without it) gets zero
-    weights for the new ones, so training starts from exactly the saved network's output.
+    now has more inputs (``UNetConfig.head_sees_normal`` on a network trained without it), and a
+    blend layer with more bases (``UNetConfig.blend_bilateral``), get zero weights for the new ones,
+    so training starts from exactly the saved network's output.
     """
     path = Path(path)
     if not path.is_file():
@@ -832,6 +833,9 @@ def initial_params(path: str | os.PathLike, template: dict) -> dict:
             if _widened_head_input(where, np.shape(saved), np.shape(fresh)):
                 extra = np.zeros((fresh.shape[0] - saved.shape[0], fresh.shape[1]), np.float32)
                 return jnp.asarray(np.concatenate([np.asarray(saved), extra]))
+            if _widened_blend(where, np.shape(saved), np.shape(fresh)):
+                extra = np.zeros(np.shape(fresh)[:-1] + (fresh.shape[-1] - saved.shape[-1],), np.float32)
+                return jnp.asarray(np.concatenate([np.asarray(saved), extra], axis=-1))
             if np.shape(saved) != np.shape(fresh):
                 raise ValueError(f"init_from: {path} has {where} of shape {np.shape(saved)}, "
                                  f"the network needs {np.shape(fresh)}")
@@ -839,6 +843,12 @@ def initial_params(path: str | os.PathLike, template: dict) -> dict:
         return {k: merge(v, saved[k], f"{where}/{k}") if k in saved else v for k, v in fresh.items()}
 
     return merge(template, payload["params"], "params")
+
+
+def _widened_blend(where: str, saved: tuple, fresh: tuple) -> bool:
+    """Whether the head's blend layer gained bases (``UNetConfig.blend_bilateral`` appends them)."""
+    return ("/blend/" in where and len(saved) == len(fresh) and saved[:-1] == fresh[:-1]
+            and saved[-1] < fresh[-1])
 
 
 def _widened_head_input(where: str, saved: tuple, fresh: tuple) -> bool:

@@ -116,6 +116,13 @@ class UNetConfig:
         600 steps end at 0.96-1.00 (``fit_capacity_blend4.json``); 3,000 steps of the bundled
         model with it on all the training meshes (config ``he_blend``) lowered every split's
         ratio, but not the test bars on average (``quality_he_blend.md``).
+      blend_bilateral: with ``filter_blend``, B >= 1 more blend bases: the face's normal after
+        1, ..., B passes of bilateral normal filtering (:func:`bilateral_passes`, at
+        :data:`BLEND_BILATERAL`), appended after the means with zero weights, so a network trained
+        without them starts from exactly its old output. Why: a mean blurs a crease, and the
+        blending networks still round sharp edges (sharp_sphere 8.77-8.83 against the plain
+        network's 8.42, ``quality_he_blend2.md``); bilateral filtering keeps them, and offered as a
+        basis the head can take it where it does better, face by face.
     """
 
     m: int = 9
@@ -136,6 +143,7 @@ class UNetConfig:
     weight_init: str = "reference"
     coarse_heads: str = "direct"
     filter_blend: int = 0
+    blend_bilateral: int = 0
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -158,6 +166,12 @@ class UNetConfig:
             raise ValueError(f"frame_rings must be at least 1, got {self.frame_rings}")
         if isinstance(self.filter_blend, bool) or not isinstance(self.filter_blend, int) or self.filter_blend < 0:
             raise ValueError(f"filter_blend must be 0 (off) or a whole number of passes >= 1, got {self.filter_blend!r}")
+        if isinstance(self.blend_bilateral, bool) or not isinstance(self.blend_bilateral, int) or self.blend_bilateral < 0:
+            raise ValueError(f"blend_bilateral must be 0 (off) or a whole number of passes >= 1, "
+                             f"got {self.blend_bilateral!r}")
+        if self.blend_bilateral and not self.filter_blend:
+            raise ValueError(f"blend_bilateral={self.blend_bilateral} adds bases to the blend of filter_blend, "
+                             f"which is off (0): set filter_blend >= 1 too")
         if self.filter_blend and self.frame == "local":
             raise ValueError("filter_blend blends normals in the input's coordinates, and frame='local' gives each face "
                              "its own: use frame 'none' or 'principal_axes' with it")
@@ -169,6 +183,12 @@ class UNetConfig:
     def extra_vectors(self) -> int:
         """Vector inputs after ``[normal, barycentre]`` (three columns each, rotated with them)."""
         return 0 if self.prefilter == "none" else 1
+
+    @property
+    def blend_bases(self) -> int:
+        """How many normals the level-0 head blends: the noisy one, ``filter_blend`` means and
+        ``blend_bilateral`` bilateral passes (0 without the blend)."""
+        return self.filter_blend + 1 + self.blend_bilateral if self.filter_blend else 0
 
     def replace(self, **changes) -> "UNetConfig":
         return dataclasses.replace(self, **changes)
@@ -203,7 +223,7 @@ def n_params(config: UNetConfig) -> int:
     convs = sum(fst.n_params(d, e, config.m, config.assignment) for d, e in conv_shapes(config).values())
     h = config.head_width
     heads = sum(d * h + h + h * 3 + 3 for d in head_inputs(config).values())
-    blend = (h + 1) * (config.filter_blend + 1) if config.filter_blend else 0
+    blend = (h + 1) * config.blend_bases
     return convs + heads + blend
 
 
@@ -236,8 +256,8 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
         if name != "head0" and config.coarse_heads == "residual":  # starts at the pooled normals
             params[name]["out"] = jax.tree_util.tree_map(jnp.zeros_like, params[name]["out"])
     if config.filter_blend:  # zero: the head's normal is at first its own output alone
-        params["head0"]["blend"] = {"w": jnp.zeros((config.head_width, config.filter_blend + 1), jnp.float32),
-                                    "b": jnp.zeros((config.filter_blend + 1,), jnp.float32)}
+        params["head0"]["blend"] = {"w": jnp.zeros((config.head_width, config.blend_bases), jnp.float32),
+                                    "b": jnp.zeros((config.blend_bases,), jnp.float32)}
     return params
 
 
@@ -273,6 +293,49 @@ def neighbourhood_means(normals: jnp.ndarray, graph: PaddedGraph, passes: int) -
         current = jnp.where(graph.node_mask[:, None], unit(summed), 0.0)
         out.append(current)
     return jnp.stack(out, axis=1)
+
+
+# The bilateral passes of UNetConfig.blend_bilateral: the spatial and range deviations that
+# bench_baselines tuned for n2 (and nearly so for n1 and n3) on the training meshes
+# (benchmarks/results/baselines.md), as in jaxdenoise.pipeline.BILATERAL_PREFILTER.
+BLEND_BILATERAL = dict(sigma_spatial=1.0, sigma_range=0.6)
+
+
+def bilateral_passes(normals: jnp.ndarray, barycentres: jnp.ndarray, graph: PaddedGraph, passes: int,
+                     sigma_spatial: float = BLEND_BILATERAL["sigma_spatial"],
+                     sigma_range: float = BLEND_BILATERAL["sigma_range"]) -> jnp.ndarray:
+    """``[n_node_pad, 3] -> [n_node_pad, passes, 3]``: the normals after 1, 2, ..., ``passes``
+    passes of bilateral normal filtering over ``graph`` (Zheng et al. 2011's local scheme, as
+    :func:`jaxdenoise.baselines.bilateral_normals`, but every face weighing the same: the network
+    sees no areas). Spatial weights use the barycentres' distances against ``sigma_spatial`` times
+    their mean over the graph's edges; range weights follow the filtered normals. Zero on padding.
+    """
+    s, r = graph.senders, graph.receivers
+    n = normals.shape[0]
+    off = (s != r).astype(normals.dtype)  # self-loops and padding edges (all self-loops) are not spacings
+    distance2 = jnp.sum((barycentres[s] - barycentres[r]) ** 2, axis=1)
+    spacing = jnp.sum(jnp.sqrt(jnp.where(off > 0, distance2, 1.0)) * off) / jnp.maximum(jnp.sum(off), 1.0)
+    scale2 = jnp.maximum((sigma_spatial * spacing) ** 2, 1e-30)
+    fixed = jnp.exp(-distance2 / (2.0 * scale2))
+    out, current = [], normals
+    for _ in range(passes):
+        difference2 = jnp.sum((current[s] - current[r]) ** 2, axis=1)
+        weight = fixed * jnp.exp(-difference2 / (2.0 * sigma_range ** 2))
+        summed = jax.ops.segment_sum(weight[:, None] * current[s], r, num_segments=n, indices_are_sorted=True)
+        current = jnp.where(graph.node_mask[:, None], unit(summed), 0.0)
+        out.append(current)
+    return jnp.stack(out, axis=1)
+
+
+def blending_normals(features: jnp.ndarray, graph: PaddedGraph, config: "UNetConfig") -> jnp.ndarray:
+    """``[n_node_pad, config.blend_bases, 3]``: what the level-0 head blends, from the noisy
+    normals and barycentres of ``features``: the normals, their 1..K-pass means, then their
+    1..B-pass bilateral filterings."""
+    bases = neighbourhood_means(features[:, :3], graph, config.filter_blend)
+    if config.blend_bilateral:
+        bilateral = bilateral_passes(features[:, :3], features[:, 3:6], graph, config.blend_bilateral)
+        bases = jnp.concatenate([bases, bilateral], axis=1)
+    return bases
 
 
 def _head_output(params, x, slope, bases=None):
@@ -338,6 +401,9 @@ def apply(
         back = lambda normals: frames.from_frame(normals, axes)  # noqa: E731
     else:
         back = lambda normals: normals  # noqa: E731
+    # The noisy normals in the frame the network works in, so the blend is there too; taken
+    # before barycentre_features=False zeroes the barycentres, which the bilateral passes need.
+    bases = blending_normals(features, g0, config) if config.filter_blend else None
     if config.frame == "local":
         rotation = local_frame.local_frames(features, g0, config.frame_rings)
         features, per_edge = local_frame.edge_features(features, g0, rotation, config.extra_vectors)
@@ -361,8 +427,6 @@ def apply(
 
     if config.head_sees_normal:  # appended last, so a head trained without it is the first rows
         x0 = jnp.concatenate([x0, features[:, :3]], axis=-1)
-    # The noisy normals in the frame the network works in, so the blend is there too.
-    bases = neighbourhood_means(features[:, :3], g0, config.filter_blend) if config.filter_blend else None
     if rows is None:
         normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope, bases), 0.0)
     else:

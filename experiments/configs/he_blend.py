@@ -17,10 +17,12 @@ STAGE6 = "experiments/checkpoints/he_long4/model.msgpack"
 PASSES = 4
 
 
-def blend_stage(init_from: str, steps: int, learning_rate: float, example_seed: int) -> ExperimentConfig:
-    """``cosine_stage``'s setting with the head blending ``PASSES`` passes of filtered normals."""
+def blend_stage(init_from: str, steps: int, learning_rate: float, example_seed: int,
+                bilateral: int = 0) -> ExperimentConfig:
+    """``cosine_stage``'s setting with the head blending ``PASSES`` passes of filtered normals
+    (and ``bilateral`` passes of bilateral filtering, ``UNetConfig.blend_bilateral``)."""
     config = cosine_stage(init_from, steps=steps, learning_rate=learning_rate, example_seed=example_seed)
-    network = config.train.network.replace(filter_blend=PASSES)
+    network = config.train.network.replace(filter_blend=PASSES, blend_bilateral=bilateral)
     return config.replace(train=config.train.replace(network=network))
 
 
