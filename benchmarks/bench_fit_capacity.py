@@ -22,7 +22,7 @@ With ``--filter-blend K`` the network fine-tuned gains the blend of the noisy no
 they do for a start model that already blends): whether
 offering the wide means lets the same 600 steps beat the filter where the plain head does not.
 
-Writes ``benchmarks/results/fit_capacity.json``.
+Writes ``benchmarks/results/fit_capacity.json`` (for a blending network, see :func:`results_name`).
 """
 
 from __future__ import annotations
@@ -41,6 +41,15 @@ from benchmarks.common import meshes_or_say_why, write_results
 from experiments.configs.he_long import cosine_stage
 from jaxdenoise import pipeline, train
 from jaxdenoise.datasets import CNRDataset
+
+
+def results_name(network) -> str:
+    """``fit_capacity``, or for a blending network ``fit_capacity_blendK`` (``_bilateralB`` added
+    where it blends bilateral passes too), so that no network's results overwrite another kind's."""
+    if not network.filter_blend:
+        return "fit_capacity"
+    name = f"fit_capacity_blend{network.filter_blend}"
+    return name + (f"_bilateral{network.blend_bilateral}" if network.blend_bilateral else "")
 
 
 def main(argv=None) -> int:
@@ -100,7 +109,7 @@ def main(argv=None) -> int:
              "training_loss_last_tenth": float(np.mean(losses[-window:])) if losses else None,
              "filter_blend": tuned.filter_blend}
     # A blending network's results never overwrite the plain one's, whether it gained the blend here or had it.
-    path = write_results(f"fit_capacity_blend{tuned.filter_blend}" if tuned.filter_blend else "fit_capacity", rows, extra)
+    path = write_results(results_name(tuned), rows, extra)
     print(f"wrote {path}")
     return 0
 

@@ -146,10 +146,11 @@ def main() -> int:
         out += ["## The shipped model against the issue's bars", "", header(quality), "",
                 f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
         out += bars_table(quality["rows"]) + [""]
-    for name in ("quality_he_blend", "quality_he_blend2", "quality_he_blend3"):  # scored, not shipped
+    # The bundled model's stages before it: the plain network's last, then the two mean-blend ones.
+    for name in ("quality_he_long4", "quality_he_blend", "quality_he_blend2"):
         candidate = load(name)
         if candidate:
-            out += [f"## A candidate model against the same bars, not shipped (`{name}.json`)", "", header(candidate), "",
+            out += [f"## An earlier stage of the shipped model against the same bars (`{name}.json`)", "", header(candidate), "",
                     f"Model: {candidate['model']}. Per mesh: `benchmarks/results/{name}.md`.", ""]
             out += bars_table(candidate["rows"]) + [""]
     scans = load("scans")
@@ -224,7 +225,7 @@ def main() -> int:
                        f"{np.mean(get('angular_error_raw_normals_near_creases')):.2f} | "
                        f"{np.mean([b[1] for b in best.values()]):.2f} |")
         out.append("")
-    for name in ("generalisation", "generalisation_he_blend"):
+    for name in ("generalisation", "generalisation_he_long4", "generalisation_he_blend"):
         out += generalisation_section(name)
     for name in ("fit_capacity", "fit_capacity_blend4"):
         out += capacity_section(name)

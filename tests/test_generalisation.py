@@ -85,6 +85,15 @@ def test_fit_capacity_will_not_add_a_blend_to_a_model_that_already_blends(shared
     assert "already blends 2 passes" in capsys.readouterr().err
 
 
+def test_fit_capacity_names_its_results_after_the_network_so_no_kind_overwrites_another():
+    from benchmarks.bench_fit_capacity import results_name
+
+    plain = unet.UNetConfig()
+    names = [results_name(plain), results_name(plain.replace(filter_blend=4)),
+             results_name(plain.replace(filter_blend=4, blend_bilateral=5))]
+    assert names == ["fit_capacity", "fit_capacity_blend4", "fit_capacity_blend4_bilateral5"]
+
+
 def test_holding_back_more_meshes_than_there_are_is_refused_with_the_numbers(shared_meshes, capsys):
     with pytest.raises(SystemExit) as stop:
         bench_generalisation.main(["--validation-meshes", "500"])
