@@ -146,11 +146,13 @@ def main() -> int:
         out += ["## The shipped model against the issue's bars", "", header(quality), "",
                 f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
         out += bars_table(quality["rows"]) + [""]
-    # The bundled model's stages before it: the plain network's last, then the two mean-blend ones.
-    for name in ("quality_he_long4", "quality_he_blend", "quality_he_blend2"):
+    # The bundled model's stages before it (the plain network's last, then the two mean-blend
+    # ones), and the stage after it, scored but not shipped.
+    for name in ("quality_he_long4", "quality_he_blend", "quality_he_blend2", "quality_he_blend4"):
         candidate = load(name)
         if candidate:
-            out += [f"## An earlier stage of the shipped model against the same bars (`{name}.json`)", "", header(candidate), "",
+            which = "A later stage, not shipped," if name == "quality_he_blend4" else "An earlier stage of the shipped model"
+            out += [f"## {which} against the same bars (`{name}.json`)", "", header(candidate), "",
                     f"Model: {candidate['model']}. Per mesh: `benchmarks/results/{name}.md`.", ""]
             out += bars_table(candidate["rows"]) + [""]
     scans = load("scans")
