@@ -47,8 +47,9 @@ class DenoiseOptions:
 
 # The prefilter of UNetConfig(prefilter="bilateral"): bilateral normal filtering at the parameters
 # that bench_baselines tuned for n2 on the training meshes (n1 and n3 tuned to nearly the same:
-# benchmarks/results/baselines.md), so one setting serves every noise level.
-BILATERAL_PREFILTER = dict(sigma_spatial=1.0, sigma_range=0.6, normal_iterations=5)
+# benchmarks/results/baselines.md), so one setting serves every noise level. The deviations are
+# the ones the blend's bilateral passes use (unet.BLEND_BILATERAL), kept in one place.
+BILATERAL_PREFILTER = dict(**unet.BLEND_BILATERAL, normal_iterations=5)
 
 
 def face_features(vertices: np.ndarray, faces: np.ndarray, g, prefilter: str = "none") -> np.ndarray:

@@ -297,7 +297,7 @@ def neighbourhood_means(normals: jnp.ndarray, graph: PaddedGraph, passes: int) -
 
 # The bilateral passes of UNetConfig.blend_bilateral: the spatial and range deviations that
 # bench_baselines tuned for n2 (and nearly so for n1 and n3) on the training meshes
-# (benchmarks/results/baselines.md), as in jaxdenoise.pipeline.BILATERAL_PREFILTER.
+# (benchmarks/results/baselines.md); jaxdenoise.pipeline.BILATERAL_PREFILTER uses them too.
 BLEND_BILATERAL = dict(sigma_spatial=1.0, sigma_range=0.6)
 
 
@@ -339,8 +339,8 @@ def blending_normals(features: jnp.ndarray, graph: PaddedGraph, config: "UNetCon
 
 
 def _head_output(params, x, slope, bases=None):
-    """A dense head's output before normalising; with ``bases`` ``[k, K+1, 3]``
-    (``filter_blend``) plus its per-row blend of them."""
+    """A dense head's output before normalising; with ``bases`` ``[k, config.blend_bases, 3]``
+    (:func:`blending_normals`) plus its per-row blend of them."""
     hidden = jax.nn.leaky_relu(x @ params["hidden"]["w"] + params["hidden"]["b"], slope)
     output = hidden @ params["out"]["w"] + params["out"]["b"]
     if bases is not None:
