@@ -1,12 +1,13 @@
 """The shipped model against the issue's quality bar, on the same test cases as the baselines.
 
-    python -m benchmarks.bench_quality [--model PATH] [--draws 3]
+    python -m benchmarks.bench_quality [--model PATH] [--draws 3] [--frame-rotations K]
 
 ``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
 package). Every ``synthetic/test`` original gets ``--draws`` fresh noise draws per level with the
 seeds of ``bench_baselines`` (so the noisy meshes are the very ones the baselines were scored
 on), plus the two real noisy test pairs. For each case: the network's raw normals and the mesh
-after 60 vertex-update iterations, by mean angular error (degrees) and vertex-to-surface
+after 60 vertex-update iterations (``denoise``'s default options, or ``--frame-rotations K``
+for test-time rotation averaging over K frames), by mean angular error (degrees) and vertex-to-surface
 distance (bounding-box diagonals). The bars, from ``baselines.json``:
 
 - per level, the fresh-noise mean after vertex updating at most 0.85 x the best tuned baseline's;
@@ -98,12 +99,16 @@ def main(argv=None) -> int:
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
+    parser.add_argument("--frame-rotations", type=int, default=pipeline.DenoiseOptions().frame_rotations,
+                        help="test-time rotation averaging over K frames (DenoiseOptions.frame_rotations; "
+                             "default: %(default)s, denoise's default)")
     parser.add_argument("--name", type=result_name, default="quality",
                         help="results in benchmarks/results/NAME.json and NAME.md (a candidate model: not 'quality')")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
     if root is None:
         return 0
+    options = pipeline.DenoiseOptions(frame_rotations=args.frame_rotations)
     params, config, described = load_any(args.model)
     digest = model_sha256(args.model)
     pipeline.enable_compilation_cache()
@@ -116,8 +121,8 @@ def main(argv=None) -> int:
     def run(name, noisy, original, index, diagonal, level, draw, source):
         start = time.perf_counter()
         prepared = mesh.prepare(noisy)
-        raw = pipeline.predict_normals(prepared, params, config)
-        result = pipeline.denoise(noisy, params, config)
+        raw = pipeline.predict_normals(prepared, params, config, options)
+        result = pipeline.denoise(noisy, params, config, options)
         seconds = time.perf_counter() - start
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
         # Where the errors lie: the share of faces off by more than 10 degrees, ours and bilateral's.
@@ -153,9 +158,9 @@ def main(argv=None) -> int:
 
     rows += bars(rows, names)
     extra = {"model": described, "sha256": digest, "network": {k: v for k, v in config.__dict__.items()},
-             "draws": args.draws}
+             "draws": args.draws, "frame_rotations": options.frame_rotations}
     path = write_results(args.name, rows, extra)
-    (RESULTS / f"{args.name}.md").write_text(markdown(rows, described))
+    (RESULTS / f"{args.name}.md").write_text(markdown(rows, f"{described}; frame_rotations={options.frame_rotations}"))
     print(f"wrote {path} and {RESULTS / (args.name + '.md')}")
     return 0
 

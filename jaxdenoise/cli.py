@@ -52,6 +52,17 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
         "--patch-faces", type=int, default=None,
         help="meshes above this many faces are processed in overlapping patches, bounding memory (default: 120000)",
     )
+    parser.add_argument(
+        "--rotations", type=int, default=None,
+        help="run the network in this many rotations of its frame and average the normals: a little more "
+        "accurate, proportionally slower (default: %d)" % _default_rotations(),
+    )
+
+
+def _default_rotations() -> int:
+    from jaxdenoise.pipeline import DenoiseOptions
+
+    return DenoiseOptions().frame_rotations
 
 
 def _options(args):
@@ -61,9 +72,13 @@ def _options(args):
         raise ValueError(f"--iterations must be >= 0, got {args.iterations}")
     if args.patch_faces is not None and args.patch_faces < 100:
         raise ValueError(f"--patch-faces must be at least 100, got {args.patch_faces}")
+    if args.rotations is not None and args.rotations < 1:
+        raise ValueError(f"--rotations must be at least 1, got {args.rotations}")
     changes = {"iterations": args.iterations}
     if args.patch_faces is not None:
         changes["patch_faces"] = args.patch_faces
+    if args.rotations is not None:
+        changes["frame_rotations"] = args.rotations
     return DenoiseOptions(**changes)
 
 

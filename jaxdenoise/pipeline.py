@@ -17,6 +17,7 @@ from typing import NamedTuple
 import jax
 import numpy as np
 import trimesh
+from scipy.spatial.transform import Rotation
 
 from jaxdenoise import baselines, coarsening, facet_graph, graph, mesh, patches, unet, vertex_update, weights
 
@@ -34,7 +35,14 @@ class DenoiseOptions:
       halo_rings: rings of facet-graph neighbours around each patch's core, so that every core
         face sees (nearly) the context it would see in the whole mesh.
       graph_kind: ``"extended"`` (faces sharing a vertex, paper 5.1) or ``"dual"``.
-      seed: seeds the Graclus visiting order and the patch seeds; fixed for reproducibility.
+      seed: seeds the Graclus visiting order, the patch seeds and the averaging rotations;
+        fixed for reproducibility.
+      frame_rotations: test-time rotation averaging. The network runs this many times, in its
+        own frame and in ``frame_rotations - 1`` random rotations of it, and the unit normals
+        are averaged (:func:`averaging_rotations`). The network learns rotation invariance only
+        approximately, so its errors differ between rotations and partly cancel; 1 runs it once.
+        The result stays rotation-equivariant, since the rotations are taken relative to the
+        network's frame.
     """
 
     iterations: int = 60
@@ -43,6 +51,21 @@ class DenoiseOptions:
     halo_rings: int = 8
     graph_kind: str = "extended"
     seed: int = 0
+    frame_rotations: int = 1
+
+    def __post_init__(self):
+        if isinstance(self.frame_rotations, bool) or not isinstance(self.frame_rotations, (int, np.integer)) \
+                or self.frame_rotations < 1:
+            raise ValueError(f"frame_rotations must be a whole number >= 1, got {self.frame_rotations!r}")
+
+
+def averaging_rotations(count: int, seed: int = 0) -> np.ndarray:
+    """``[count, 3, 3]`` float32 rotations for :attr:`DenoiseOptions.frame_rotations`: the
+    identity, then ``count - 1`` rotations drawn uniformly from SO(3) with ``seed``."""
+    rotations = [np.eye(3)]
+    if count > 1:
+        rotations += list(Rotation.random(count - 1, random_state=seed).as_matrix())
+    return np.asarray(rotations, dtype=np.float32)
 
 
 # The prefilter of UNetConfig(prefilter="bilateral"): bilateral normal filtering at the parameters
@@ -94,8 +117,28 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
 
 
 @partial(jax.jit, static_argnames="config")
-def _apply(params, features, hierarchy, config):
-    return unet.apply(params, features, hierarchy, config)
+def _apply(params, features, hierarchy, config, frame_rotation=None):
+    return unet.apply(params, features, hierarchy, config, frame_rotation=frame_rotation)
+
+
+def _averaged_outputs(params, config, inputs: NetworkInputs, options: DenoiseOptions):
+    """The network's output for one (sub)mesh, averaged over ``options.frame_rotations``
+    rotations of its frame: ``[n_pad, 3]`` unit normals, or a tuple of them per level."""
+    hierarchy = graph.to_device(inputs.hierarchy)
+    if options.frame_rotations == 1:
+        return _apply(params, inputs.features, hierarchy, config)
+    if config.frame == "local":
+        raise ValueError("frame_rotations > 1 needs a network with one frame per mesh; this one has "
+                         "frame='local', whose per-face frames leave no global rotation to average over")
+    total = None
+    for rotation in averaging_rotations(options.frame_rotations, options.seed):
+        out = _apply(params, inputs.features, hierarchy, config, rotation)
+        out = out if isinstance(out, tuple) else (out,)
+        total = list(out) if total is None else [t + o for t, o in zip(total, out)]
+    # Padding rows stay zero; the sum of unit vectors that agree to within a few degrees is
+    # never near zero elsewhere, but the floor keeps a degenerate row finite.
+    averaged = [t / np.maximum(np.linalg.norm(t, axis=-1, keepdims=True), 1e-12) for t in map(np.asarray, total)]
+    return tuple(averaged) if config.multi_scale else averaged[0]
 
 
 class NetworkInputs(NamedTuple):
@@ -132,7 +175,7 @@ def network_inputs(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOpti
 def _predict_one(params, config, vertices, faces, options: DenoiseOptions) -> np.ndarray:
     """Network normals ``[n_face, 3]`` for one (sub)mesh that fits in memory, in caller order."""
     inputs = network_inputs(vertices, faces, options, config.prefilter)
-    out = _apply(params, inputs.features, graph.to_device(inputs.hierarchy), config)
+    out = _averaged_outputs(params, config, inputs, options)
     normals = np.empty((len(faces), 3))
     normals[inputs.order] = np.asarray(out)[: len(faces)]
     return normals
@@ -171,7 +214,7 @@ class MultiScaleNormals(NamedTuple):
 
 def _predict_one_multiscale(params, config, vertices, faces, options: DenoiseOptions) -> MultiScaleNormals:
     inputs = network_inputs(vertices, faces, options, config.prefilter)
-    outputs = _apply(params, inputs.features, graph.to_device(inputs.hierarchy), config)
+    outputs = _averaged_outputs(params, config, inputs, options)
     counts = [int(np.asarray(g.node_mask).sum()) for g in inputs.hierarchy.graphs]
     levels = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]
     clusters = [np.asarray(c)[:n] for c, n in zip(inputs.hierarchy.clusters, counts)]

@@ -367,6 +367,7 @@ def apply(
     config: UNetConfig = UNetConfig(),
     rows: jnp.ndarray | None = None,
     taps: dict | None = None,
+    frame_rotation: jnp.ndarray | None = None,
 ):
     """Denoised unit normals.
 
@@ -379,6 +380,11 @@ def apply(
         on sampled faces) and the result is ``[k, 3]``. Ignored for the coarse heads.
       taps: a dict that receives every convolution's output by name (for diagnostics such as
         ``benchmarks/bench_signal.py``; outside jit).
+      frame_rotation: optional ``[3, 3]`` rotation. The network then works in the frame
+        ``frame_rotation @ axes`` (``axes``: the principal axes, or the identity with
+        ``frame="none"``) and rotates its normals back. For test-time rotation averaging
+        (:attr:`jaxdenoise.pipeline.DenoiseOptions.frame_rotations`); not with ``frame="local"``,
+        whose per-face frames already remove any global rotation.
 
     Returns:
       ``[n_node_pad, 3]`` (or ``[k, 3]``) unit normals, zero on padding rows; with
@@ -395,8 +401,12 @@ def apply(
 
     act = lambda x: jax.nn.leaky_relu(x, slope)  # noqa: E731
     rotation = None
-    if config.frame == "principal_axes":
-        axes = frames.principal_axes(features[:, 3:6], g0.node_mask)
+    if frame_rotation is not None and config.frame == "local":
+        raise ValueError("frame_rotation rotates one frame for the whole mesh; frame='local' has one per face")
+    axes = frames.principal_axes(features[:, 3:6], g0.node_mask) if config.frame == "principal_axes" else None
+    if frame_rotation is not None:
+        axes = frame_rotation if axes is None else frame_rotation @ axes
+    if axes is not None:
         features = frames.to_frame(features, axes, config.extra_vectors)
         back = lambda normals: frames.from_frame(normals, axes)  # noqa: E731
     else:
