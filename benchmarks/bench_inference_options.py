@@ -1,0 +1,148 @@
+"""The two settings of ``denoise`` that trade time or smoothing for accuracy, chosen on meshes
+the model was not trained on and the test set never sees: how many rotations of the frame to
+average the network over (``DenoiseOptions.frame_rotations``), and how many vertex-update
+iterations to run (``DenoiseOptions.iterations``).
+
+    python -m benchmarks.bench_inference_options [--model PATH] [--counts 1,2,4,8,16]
+        [--iterations 10,20,30,45,60,100]
+
+The network's normals depend a little on the orientation of the frame it works in: it learns
+rotation invariance from data, and for near-symmetric shapes (a sphere) the principal-axis frame
+is arbitrary anyway. Averaging the unit normals over several rotations of the frame cancels part
+of that error, at the cost of one network pass per rotation. The count is chosen here, on the
+training meshes the bundled lineage held back for validation (``bench_generalisation``'s split:
+3 meshes, seed 0), with one fresh noise draw per level that no other benchmark uses, so the test
+set's scores do not choose it.
+
+The paper runs 60 iterations of the vertex update, "chosen empirically as increasing it further
+has no visible effect for most use cases" (section 6.3). With normals that are not exact, each
+iteration also moves vertices towards their errors, so fewer may end better.
+
+Per mesh, level and count: the mean angular error of the raw normals and after each number of
+vertex-update iterations; their means over the cases. Per count: the warm time of a whole ``denoise`` call on the largest of the meshes
+(median of 3), and its ratio to one rotation, measured in the same run.
+
+Writes ``benchmarks/results/inference_options.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.bench_generalisation import split_names
+from benchmarks.bench_quality import LEVELS, load_any, model_sha256
+from benchmarks.common import meshes_or_say_why, result_name, write_results
+from jaxdenoise import mesh, metrics, pipeline, vertex_update
+from jaxdenoise.datasets import CNRDataset, fresh_pairs
+
+SEED = 5000  # noise seeds 5000 + level index: draws no other benchmark uses
+TIMING_RUNS = 3
+
+
+def whole_numbers(text: str) -> list[int]:
+    """``"1,2,4"`` -> ``[1, 2, 4]``; every number at least 1."""
+    try:
+        numbers = [int(c) for c in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected whole numbers >= 1, got {text!r}") from None
+    if min(numbers) < 1:
+        raise argparse.ArgumentTypeError(f"expected whole numbers >= 1, got {text!r}")
+    return numbers
+
+
+def errors_by_setting(params, config, noisy, original, counts: list[int], iterations: list[int]) -> dict:
+    """``{count: (raw normals error, {iterations: error after the vertex update})}`` in degrees;
+    the mesh is prepared once, the network run once for each count."""
+    prepared = mesh.prepare(noisy)
+    truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
+    out = {}
+    for count in counts:
+        normals = pipeline.predict_normals(prepared, params, config, pipeline.DenoiseOptions(frame_rotations=count))
+        after = {}
+        for steps in iterations:
+            vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=steps)
+            after[steps] = metrics.mean_angular_error(prepared.to_trimesh(vertices, np.asarray(noisy.faces)), original)
+        out[count] = (float(metrics.angular_errors_of_normals(normals, truth).mean()), after)
+    return out
+
+
+def warm_seconds(params, config, noisy, count: int) -> float:
+    """Median wall time of ``denoise`` with ``count`` rotations, after one untimed call."""
+    options = pipeline.DenoiseOptions(frame_rotations=count)
+    pipeline.denoise(noisy, params, config, options)
+    times = []
+    for _ in range(TIMING_RUNS):
+        start = time.perf_counter()
+        pipeline.denoise(noisy, params, config, options)
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
+    parser.add_argument("--counts", type=whole_numbers, default=[1, 2, 4, 8, 16],
+                        help="rotation counts (default: 1,2,4,8,16)")
+    parser.add_argument("--iterations", type=whole_numbers, default=[10, 20, 30, 45, 60, 100],
+                        help="vertex-update iterations (default: 10,20,30,45,60,100)")
+    parser.add_argument("--name", type=result_name, default="inference_options")
+    args = parser.parse_args(argv)
+    root = meshes_or_say_why()
+    if root is None:
+        return 0
+    pipeline.enable_compilation_cache()
+    params, config, described = load_any(args.model)
+    about = {"model": described, "sha256": model_sha256(args.model)}
+    names = split_names(root, 3, 0)["validation"]
+    dataset = CNRDataset(root / "synthetic", "train")
+    rows = []
+    raw_sums = {c: 0.0 for c in args.counts}
+    after_sums = {(c, i): 0.0 for c in args.counts for i in args.iterations}
+    largest = None
+    for name in names:
+        original = dataset.load_original(name)
+        for level in LEVELS:
+            noisy = fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
+            if largest is None or len(noisy.faces) > len(largest[2].faces):
+                largest = (name, level, noisy)
+            errors = errors_by_setting(params, config, noisy, original, args.counts, args.iterations)
+            for count, (raw, after) in errors.items():
+                raw_sums[count] += raw
+                common = {"mesh": name, "faces": len(original.faces), "level": level, "frame_rotations": count, **about}
+                rows.append({"metric": "angular_error_raw_normals", "value": raw, "unit": "deg", **common})
+                for steps, value in after.items():
+                    after_sums[count, steps] += value
+                    rows.append({"metric": "angular_error", "value": value, "unit": "deg", "iterations": steps, **common})
+                print(f"{name:10s} {level} rotations {count:3d}  raw {raw:5.2f}  after "
+                      + "  ".join(f"{steps}: {value:5.2f}" for steps, value in after.items()), flush=True)
+    cases = len(names) * len(LEVELS)
+    for count in args.counts:
+        common = {"mesh": "validation", "faces": None, "level": "all", "frame_rotations": count, "cases": cases, **about}
+        rows.append({"metric": "angular_error_raw_normals_mean", "value": raw_sums[count] / cases, "unit": "deg", **common})
+        for steps in args.iterations:
+            rows.append({"metric": "angular_error_mean", "value": after_sums[count, steps] / cases, "unit": "deg",
+                         "iterations": steps, **common})
+    name, level, noisy = largest
+    seconds = {count: warm_seconds(params, config, noisy, count) for count in args.counts}
+    for count, value in seconds.items():
+        common = {"mesh": name, "faces": len(noisy.faces), "level": level, "frame_rotations": count, **about}
+        rows += [{"metric": "denoise_seconds_warm", "value": value, "unit": "s", "runs": TIMING_RUNS, **common},
+                 {"metric": "denoise_seconds_ratio_to_first_count", "value": value / seconds[args.counts[0]],
+                  "unit": "1", "first_count": args.counts[0], **common}]
+        print(f"rotations {count:3d}: denoise {value:.2f} s on {name} ({len(noisy.faces)} faces)", flush=True)
+    print("mean over the validation cases, after the vertex update (rows: rotations; columns: iterations)")
+    print("      " + "".join(f"{steps:>8d}" for steps in args.iterations))
+    for count in args.counts:
+        print(f"{count:5d} " + "".join(f"{after_sums[count, steps] / cases:8.3f}" for steps in args.iterations))
+    path = write_results(args.name, rows, {"counts": args.counts, "iterations": args.iterations,
+                                           "validation_meshes": names})
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
