@@ -4,7 +4,7 @@ average the network over (``DenoiseOptions.frame_rotations``), and how many vert
 iterations to run (``DenoiseOptions.iterations``).
 
     python -m benchmarks.bench_inference_options [--model PATH] [--counts 1,2,4,8,16]
-        [--iterations 10,20,30,45,60,100]
+        [--iterations 5,10,15,20,30,45,60,100] [--split validation|fit|train]
 
 The network's normals depend a little on the orientation of the frame it works in: it learns
 rotation invariance from data, and for near-symmetric shapes (a sphere) the principal-axis frame
@@ -18,8 +18,10 @@ The paper runs 60 iterations of the vertex update, "chosen empirically as increa
 has no visible effect for most use cases" (section 6.3). With normals that are not exact, each
 iteration also moves vertices towards their errors, so fewer may end better.
 
-Per mesh, level and count: the mean angular error of the raw normals and after each number of
-vertex-update iterations; their means over the cases. Per count: the warm time of a whole ``denoise`` call on the largest of the meshes
+Per mesh, level and count: the mean angular error of the raw normals, and after each number of
+vertex-update iterations the mean angular error and the mean distance of the vertices to the
+clean surface (a smaller angular error bought by leaving the vertices noisier would show there);
+their means over the cases. Per count: the warm time of a whole ``denoise`` call on the largest of the meshes
 (median of 3), and its ratio to one rotation, measured in the same run.
 
 Writes ``benchmarks/results/inference_options.json``.
@@ -54,18 +56,23 @@ def whole_numbers(text: str) -> list[int]:
     return numbers
 
 
-def errors_by_setting(params, config, noisy, original, counts: list[int], iterations: list[int]) -> dict:
-    """``{count: (raw normals error, {iterations: error after the vertex update})}`` in degrees;
-    the mesh is prepared once, the network run once for each count."""
+def errors_by_setting(params, config, noisy, original, index, counts: list[int], iterations: list[int]) -> dict:
+    """``{count: (raw normals error, {iterations: (angular error, vertex distance)})}``: degrees,
+    and the mean distance of the result's vertices to the clean surface (``index``, a
+    ``metrics.SurfaceIndex`` of it) over its bounding-box diagonal. The mesh is prepared once,
+    the network run once for each count."""
     prepared = mesh.prepare(noisy)
     truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
+    diagonal = metrics.bounding_box_diagonal(original)
     out = {}
     for count in counts:
         normals = pipeline.predict_normals(prepared, params, config, pipeline.DenoiseOptions(frame_rotations=count))
         after = {}
         for steps in iterations:
             vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=steps)
-            after[steps] = metrics.mean_angular_error(prepared.to_trimesh(vertices, np.asarray(noisy.faces)), original)
+            result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
+            distance = float(index.query(np.asarray(result.vertices))[0].mean() / diagonal)
+            after[steps] = (metrics.mean_angular_error(result, original), distance)
         out[count] = (float(metrics.angular_errors_of_normals(normals, truth).mean()), after)
     return out
 
@@ -87,8 +94,11 @@ def main(argv=None) -> int:
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
     parser.add_argument("--counts", type=whole_numbers, default=[1, 2, 4, 8, 16],
                         help="rotation counts (default: 1,2,4,8,16)")
-    parser.add_argument("--iterations", type=whole_numbers, default=[10, 20, 30, 45, 60, 100],
-                        help="vertex-update iterations (default: 10,20,30,45,60,100)")
+    parser.add_argument("--iterations", type=whole_numbers, default=[5, 10, 15, 20, 30, 45, 60, 100],
+                        help="vertex-update iterations (default: 5,10,15,20,30,45,60,100)")
+    parser.add_argument("--split", choices=("validation", "fit", "train"), default="validation",
+                        help="the held-back training meshes (default); the ones trained on, whose normals are "
+                             "better than new meshes get; or all the training meshes (both)")
     parser.add_argument("--name", type=result_name, default="inference_options")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
@@ -97,35 +107,41 @@ def main(argv=None) -> int:
     pipeline.enable_compilation_cache()
     params, config, described = load_any(args.model)
     about = {"model": described, "sha256": model_sha256(args.model)}
-    names = split_names(root, 3, 0)["validation"]
+    splits = split_names(root, 3, 0)
+    names = sorted(splits["fit"] + splits["validation"]) if args.split == "train" else splits[args.split]
     dataset = CNRDataset(root / "synthetic", "train")
     rows = []
     raw_sums = {c: 0.0 for c in args.counts}
-    after_sums = {(c, i): 0.0 for c in args.counts for i in args.iterations}
+    after_sums = {(c, i): np.zeros(2) for c in args.counts for i in args.iterations}
     largest = None
     for name in names:
         original = dataset.load_original(name)
+        index = metrics.SurfaceIndex(original)
         for level in LEVELS:
             noisy = fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
             if largest is None or len(noisy.faces) > len(largest[2].faces):
                 largest = (name, level, noisy)
-            errors = errors_by_setting(params, config, noisy, original, args.counts, args.iterations)
+            errors = errors_by_setting(params, config, noisy, original, index, args.counts, args.iterations)
             for count, (raw, after) in errors.items():
                 raw_sums[count] += raw
                 common = {"mesh": name, "faces": len(original.faces), "level": level, "frame_rotations": count, **about}
                 rows.append({"metric": "angular_error_raw_normals", "value": raw, "unit": "deg", **common})
-                for steps, value in after.items():
-                    after_sums[count, steps] += value
-                    rows.append({"metric": "angular_error", "value": value, "unit": "deg", "iterations": steps, **common})
+                for steps, (angle, distance) in after.items():
+                    after_sums[count, steps] += (angle, distance)
+                    rows += [{"metric": "angular_error", "value": angle, "unit": "deg", "iterations": steps, **common},
+                             {"metric": "vertex_distance", "value": distance, "unit": "bbox_diagonal",
+                              "iterations": steps, **common}]
                 print(f"{name:10s} {level} rotations {count:3d}  raw {raw:5.2f}  after "
-                      + "  ".join(f"{steps}: {value:5.2f}" for steps, value in after.items()), flush=True)
+                      + "  ".join(f"{steps}: {angle:5.2f}" for steps, (angle, _) in after.items()), flush=True)
     cases = len(names) * len(LEVELS)
     for count in args.counts:
-        common = {"mesh": "validation", "faces": None, "level": "all", "frame_rotations": count, "cases": cases, **about}
+        common = {"mesh": args.split, "faces": None, "level": "all", "frame_rotations": count, "cases": cases, **about}
         rows.append({"metric": "angular_error_raw_normals_mean", "value": raw_sums[count] / cases, "unit": "deg", **common})
         for steps in args.iterations:
-            rows.append({"metric": "angular_error_mean", "value": after_sums[count, steps] / cases, "unit": "deg",
-                         "iterations": steps, **common})
+            angle, distance = after_sums[count, steps] / cases
+            rows += [{"metric": "angular_error_mean", "value": float(angle), "unit": "deg", "iterations": steps, **common},
+                     {"metric": "vertex_distance_mean", "value": float(distance), "unit": "bbox_diagonal",
+                      "iterations": steps, **common}]
     name, level, noisy = largest
     seconds = {count: warm_seconds(params, config, noisy, count) for count in args.counts}
     for count, value in seconds.items():
@@ -134,12 +150,14 @@ def main(argv=None) -> int:
                  {"metric": "denoise_seconds_ratio_to_first_count", "value": value / seconds[args.counts[0]],
                   "unit": "1", "first_count": args.counts[0], **common}]
         print(f"rotations {count:3d}: denoise {value:.2f} s on {name} ({len(noisy.faces)} faces)", flush=True)
-    print("mean over the validation cases, after the vertex update (rows: rotations; columns: iterations)")
-    print("      " + "".join(f"{steps:>8d}" for steps in args.iterations))
-    for count in args.counts:
-        print(f"{count:5d} " + "".join(f"{after_sums[count, steps] / cases:8.3f}" for steps in args.iterations))
+    for column, what in enumerate(("angular error (deg)", "vertex distance (1e-3 of the diagonal)")):
+        print(f"mean {what} over the {args.split} cases after the vertex update (rows: rotations; columns: iterations)")
+        print("      " + "".join(f"{steps:>8d}" for steps in args.iterations))
+        for count in args.counts:
+            print(f"{count:5d} " + "".join(f"{after_sums[count, steps][column] / cases * (1e3 if column else 1):8.3f}"
+                                            for steps in args.iterations))
     path = write_results(args.name, rows, {"counts": args.counts, "iterations": args.iterations,
-                                           "validation_meshes": names})
+                                           "split": args.split, "meshes": names})
     print(f"wrote {path}")
     return 0
 

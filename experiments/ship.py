@@ -182,7 +182,8 @@ def card() -> str:
                      "`python -m experiments.ship --card`.")
     else:
         lines += [f"From `benchmarks/results/quality.json` ({scored['date'][:10]}, `{scored['command']}`): "
-                  "mean angular error after 60 vertex-update iterations, degrees; fresh noise is 3 draws per "
+                  f"mean angular error after {scored.get('iterations', 60)} vertex-update iterations (denoise's "
+                  "default), degrees; fresh noise is 3 draws per "
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
     lines += ["", "## Limits", "", "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on "

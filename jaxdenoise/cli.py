@@ -47,34 +47,41 @@ def _parser() -> argparse.ArgumentParser:
 
 def _model_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--weights", type=Path, help="a model file (default: the weights bundled with the package)")
-    parser.add_argument("--iterations", type=int, default=60, help="vertex-update iterations (default: %(default)s)")
+    parser.add_argument(
+        "--iterations", type=int, default=None,
+        help="vertex-update iterations (default: %d, chosen on the training meshes for the bundled model; "
+        "the paper's is 60)" % _defaults().iterations,
+    )
     parser.add_argument(
         "--patch-faces", type=int, default=None,
         help="meshes above this many faces are processed in overlapping patches, bounding memory (default: 120000)",
     )
     parser.add_argument(
         "--rotations", type=int, default=None,
-        help="run the network in this many rotations of its frame and average the normals: a little more "
-        "accurate, proportionally slower (default: %d)" % _default_rotations(),
+        help="run the network in this many rotations of its frame and average the normals; helps on "
+        "near-symmetric shapes (a sphere), hurts on CAD parts, and takes proportionally longer "
+        "(default: %d)" % _defaults().frame_rotations,
     )
 
 
-def _default_rotations() -> int:
+def _defaults():
     from jaxdenoise.pipeline import DenoiseOptions
 
-    return DenoiseOptions().frame_rotations
+    return DenoiseOptions()
 
 
 def _options(args):
     from jaxdenoise.pipeline import DenoiseOptions
 
-    if args.iterations < 0:
+    if args.iterations is not None and args.iterations < 0:
         raise ValueError(f"--iterations must be >= 0, got {args.iterations}")
     if args.patch_faces is not None and args.patch_faces < 100:
         raise ValueError(f"--patch-faces must be at least 100, got {args.patch_faces}")
     if args.rotations is not None and args.rotations < 1:
         raise ValueError(f"--rotations must be at least 1, got {args.rotations}")
-    changes = {"iterations": args.iterations}
+    changes = {}
+    if args.iterations is not None:
+        changes["iterations"] = args.iterations
     if args.patch_faces is not None:
         changes["patch_faces"] = args.patch_faces
     if args.rotations is not None:

@@ -22,12 +22,23 @@ from scipy.spatial.transform import Rotation
 from jaxdenoise import baselines, coarsening, facet_graph, graph, mesh, patches, unet, vertex_update, weights
 
 
+# The vertex-update iterations of denoise. The paper runs 60, "chosen empirically" for its
+# network (section 6.3). With the bundled network's normals, each iteration past a few also moves
+# the vertices towards the normals' errors: over the 24 training meshes at n1-n3, 15 iterations
+# give the lowest mean angular error (5.30 degrees against 5.42 at 60) and a lower vertex distance
+# (0.664 against 0.704 x 1e-3 of the diagonal) (benchmarks/results/inference_options_train.json,
+# python -m benchmarks.bench_inference_options --counts 1 --split train). The tuned baselines
+# choose their vertex iterations on the training meshes too (bench_baselines).
+DENOISE_ITERATIONS = 15
+
+
 @dataclass(frozen=True)
 class DenoiseOptions:
     """How a mesh is denoised.
 
     Attributes:
-      iterations: vertex-update iterations (paper 6.3: 60).
+      iterations: vertex-update iterations: :data:`DENOISE_ITERATIONS` (15), chosen on the
+        training meshes for the bundled network; the paper's is 60 (section 6.3).
       multiscale_iterations: for a multi-scale network, the iterations of eq. 10 per level from
         the coarsest to the finest (paper 7.4: 80, 20, 20); ``iterations`` is then unused.
       patch_faces: meshes above this many faces are processed in overlapping breadth-first
@@ -39,13 +50,17 @@ class DenoiseOptions:
         fixed for reproducibility.
       frame_rotations: test-time rotation averaging. The network runs this many times, in its
         own frame and in ``frame_rotations - 1`` random rotations of it, and the unit normals
-        are averaged (:func:`averaging_rotations`). The network learns rotation invariance only
-        approximately, so its errors differ between rotations and partly cancel; 1 runs it once.
-        The result stays rotation-equivariant, since the rotations are taken relative to the
-        network's frame.
+        are averaged (:func:`averaging_rotations`); 1 (the default) runs it once. The result
+        stays rotation-equivariant, since the rotations are taken relative to the network's
+        frame. Measured, it is no default: the bundled network has learnt to rely on its
+        principal-axis frame, where a CAD part's faces line up with the axes, and in rotated
+        frames it is worse (8 rotations: 8.03 against 7.34 degrees on the held-back training
+        meshes, ``benchmarks/results/inference_options.json``; part_Lp 1.4-1.6 worse). It helps
+        where that frame is arbitrary anyway, on near-symmetric shapes: sharp_sphere 0.54-0.60
+        better (``quality_tta8.json``).
     """
 
-    iterations: int = 60
+    iterations: int = DENOISE_ITERATIONS
     multiscale_iterations: tuple[int, ...] = vertex_update.DEFAULT_MULTISCALE_ITERATIONS
     patch_faces: int = 120_000
     halo_rings: int = 8

@@ -135,3 +135,30 @@ def test_components_boundaries_and_non_manifold_edges_are_handled(params):
     assert np.isfinite(out.vertices).all()
     # The two components stay apart: no vertex of one moved onto the other.
     assert out.vertices[: len(a.vertices), 0].max() < 1.5 < out.vertices[len(a.vertices) : len(both.vertices), 0].min()
+
+
+def test_default_iterations_are_the_count_measured_best_on_the_training_meshes():
+    # DENOISE_ITERATIONS is a measured choice: the count with the lowest mean angular error over
+    # the training meshes in the committed benchmark. Re-running it with other weights and getting
+    # another count must not leave the default behind.
+    from pathlib import Path
+    import json
+
+    results = Path(__file__).parent.parent / "benchmarks" / "results" / "inference_options_train.json"
+    if not results.is_file():
+        pytest.skip("benchmarks/results/inference_options_train.json is not in this checkout")
+    rows = [r for r in json.loads(results.read_text())["rows"]
+            if r["metric"] == "angular_error_mean" and r["frame_rotations"] == 1]
+    best = min(rows, key=lambda r: r["value"])
+    assert pipeline.DenoiseOptions().iterations == pipeline.DENOISE_ITERATIONS == best["iterations"]
+    paper = next(r for r in rows if r["iterations"] == 60)
+    assert best["value"] < paper["value"]
+
+
+def test_the_command_line_uses_the_library_defaults_unless_told():
+    from jaxdenoise import cli
+
+    args = cli._parser().parse_args(["denoise", "in.obj", "out.obj"])
+    assert cli._options(args) == pipeline.DenoiseOptions()
+    args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--iterations", "60", "--rotations", "4"])
+    assert cli._options(args) == pipeline.DenoiseOptions(iterations=60, frame_rotations=4)
