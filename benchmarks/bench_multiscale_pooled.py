@@ -12,7 +12,7 @@ measure what each update can reach at all from the noisy positions; ``--procedur
 instead the test cases of the CPU-sized ``python -m experiments.unregistered`` (its procedural
 test shapes and noise draws, no files needed). The mesh is then updated
 
-- ``single_scale``: eq. 6, 60 iterations (what ``denoise`` does);
+- ``single_scale``: eq. 6, 60 iterations (the paper's; ``denoise`` runs ``pipeline.DENOISE_ITERATIONS``);
 - ``single_scale_120``: eq. 6, 120 iterations, as many as the multi-scale update takes;
 - ``multi_scale_pooled``: eq. 9-10 with (80, 20, 20) iterations, coarsest first, where each
   coarse cluster's normal is the normalised mean of the predicted normals of its faces (the

@@ -146,15 +146,32 @@ def main() -> int:
         out += ["## The shipped model against the issue's bars", "", header(quality), "",
                 f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
         out += bars_table(quality["rows"]) + [""]
-    # The bundled model's stages before it (the plain network's last, then the two mean-blend
-    # ones), and the stage after it, scored but not shipped.
-    for name in ("quality_he_long4", "quality_he_blend", "quality_he_blend2", "quality_he_blend4"):
+    # The same model with the paper's 60 vertex-update iterations; the bundled model's stages
+    # before it (the plain network's last, then the two mean-blend ones), and the stage after
+    # it, scored but not shipped (all four with 60 iterations, denoise's default then).
+    titles = {"quality_60_iterations": "The shipped model with the paper's 60 vertex-update iterations",
+              "quality_he_blend4": "A later stage, not shipped (60 iterations),"}
+    for name in ("quality_60_iterations", "quality_he_long4", "quality_he_blend", "quality_he_blend2", "quality_he_blend4"):
         candidate = load(name)
         if candidate:
-            which = "A later stage, not shipped," if name == "quality_he_blend4" else "An earlier stage of the shipped model"
+            which = titles.get(name, "An earlier stage of the shipped model (60 iterations)")
             out += [f"## {which} against the same bars (`{name}.json`)", "", header(candidate), "",
                     f"Model: {candidate['model']}. Per mesh: `benchmarks/results/{name}.md`.", ""]
             out += bars_table(candidate["rows"]) + [""]
+    options = load("inference_options")
+    if options:
+        out += ["## Inference options on the held-back training meshes (`inference_options.json`)", "",
+                header(options), "",
+                "Mean angular error after the vertex update (degrees), over "
+                f"{', '.join(options['meshes'])} at n1-n3; rows: rotations averaged over (`frame_rotations`), "
+                "columns: vertex-update iterations.", "",
+                "| rotations | " + " | ".join(str(i) for i in options["iterations"]) + " |",
+                "|---|" + "---|" * len(options["iterations"])]
+        for count in options["counts"]:
+            value = {r["iterations"]: r["value"] for r in options["rows"]
+                     if r["metric"] == "angular_error_mean" and r["frame_rotations"] == count}
+            out.append(f"| {count} | " + " | ".join(f"{value[i]:.3f}" for i in options["iterations"]) + " |")
+        out.append("")
     scans = load("scans")
     if scans:
         out += ["## Scans (no ground truth)", "", header(scans), "",
