@@ -1,28 +1,30 @@
 """The two settings of ``denoise`` that trade time or smoothing for accuracy, chosen on meshes
-the model was not trained on and the test set never sees: how many rotations of the frame to
-average the network over (``DenoiseOptions.frame_rotations``), and how many vertex-update
+the model was not trained on and the test set never sees: how to average the network over
+orientations of its frame (``DenoiseOptions.frame_averaging``), and how many vertex-update
 iterations to run (``DenoiseOptions.iterations``).
 
-    python -m benchmarks.bench_inference_options [--model PATH] [--counts 1,2,4,8,16]
+    python -m benchmarks.bench_inference_options [--model PATH] [--averaging none,signs,random8]
         [--iterations 5,10,15,20,30,45,60,100] [--split validation|fit|train]
 
-The network's normals depend a little on the orientation of the frame it works in: it learns
-rotation invariance from data, and for near-symmetric shapes (a sphere) the principal-axis frame
-is arbitrary anyway. Averaging the unit normals over several rotations of the frame cancels part
-of that error, at the cost of one network pass per rotation. The count is chosen here, on the
-training meshes the bundled lineage held back for validation (``bench_generalisation``'s split:
-3 meshes, seed 0), with one fresh noise draw per level that no other benchmark uses, so the test
-set's scores do not choose it.
+The network's normals depend on the orientation of the frame it works in. Its principal axes
+are defined only up to their signs, which the frame picks by the third moments, arbitrarily
+where a shape is nearly symmetric; ``signs`` averages the unit normals over all four
+right-handed choices (four passes). ``randomK`` averages over the frame and K - 1 random
+rotations of it; ``none`` is one pass. The choice is made here, on the training meshes the
+bundled lineage held back for validation (``bench_generalisation``'s split: 3 meshes, seed 0),
+with one fresh noise draw per level that no other benchmark uses, so the test set's scores do
+not choose it.
 
 The paper runs 60 iterations of the vertex update, "chosen empirically as increasing it further
 has no visible effect for most use cases" (section 6.3). With normals that are not exact, each
 iteration also moves vertices towards their errors, so fewer may end better.
 
-Per mesh, level and count: the mean angular error of the raw normals, and after each number of
-vertex-update iterations the mean angular error and the mean distance of the vertices to the
+Per mesh, level and averaging: the mean angular error of the raw normals, and after each number
+of vertex-update iterations the mean angular error and the mean distance of the vertices to the
 clean surface (a smaller angular error bought by leaving the vertices noisier would show there);
-their means over the cases. Per count: the warm time of a whole ``denoise`` call on the largest of the meshes
-(median of 3), and its ratio to one rotation, measured in the same run.
+their means over the cases. Per averaging: the warm time of a whole ``denoise`` call on the
+largest of the meshes (median of 3), and its ratio to the first averaging listed, measured in
+the same run.
 
 Writes ``benchmarks/results/inference_options.json``.
 """
@@ -56,30 +58,48 @@ def whole_numbers(text: str) -> list[int]:
     return numbers
 
 
-def errors_by_setting(params, config, noisy, original, index, counts: list[int], iterations: list[int]) -> dict:
-    """``{count: (raw normals error, {iterations: (angular error, vertex distance)})}``: degrees,
+def averaging_settings(text: str) -> list[str]:
+    """``"none,signs,random8"`` -> the same names, each ``none``, ``signs`` or ``randomK`` (K >= 1)."""
+    names = text.split(",")
+    for name in names:
+        count = name[len("random"):]
+        if name not in ("none", "signs") and not (name.startswith("random") and count.isdigit() and int(count) >= 1):
+            raise argparse.ArgumentTypeError(f"averaging must be none, signs or randomK (K >= 1), got {name!r}")
+    return names
+
+
+def options_for(setting: str, iterations: int | None = None) -> pipeline.DenoiseOptions:
+    """``DenoiseOptions`` for an averaging setting name (``iterations``: denoise's default if None)."""
+    changes = {} if iterations is None else {"iterations": iterations}
+    if setting.startswith("random"):
+        return pipeline.DenoiseOptions(frame_averaging="random", frame_rotations=int(setting[len("random"):]), **changes)
+    return pipeline.DenoiseOptions(frame_averaging=setting, **changes)
+
+
+def errors_by_setting(params, config, noisy, original, index, settings: list[str], iterations: list[int]) -> dict:
+    """``{setting: (raw normals error, {iterations: (angular error, vertex distance)})}``: degrees,
     and the mean distance of the result's vertices to the clean surface (``index``, a
     ``metrics.SurfaceIndex`` of it) over its bounding-box diagonal. The mesh is prepared once,
-    the network run once for each count."""
+    the network run once for each averaging setting."""
     prepared = mesh.prepare(noisy)
     truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
     diagonal = metrics.bounding_box_diagonal(original)
     out = {}
-    for count in counts:
-        normals = pipeline.predict_normals(prepared, params, config, pipeline.DenoiseOptions(frame_rotations=count))
+    for setting in settings:
+        normals = pipeline.predict_normals(prepared, params, config, options_for(setting))
         after = {}
         for steps in iterations:
             vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=steps)
             result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
             distance = float(index.query(np.asarray(result.vertices))[0].mean() / diagonal)
             after[steps] = (metrics.mean_angular_error(result, original), distance)
-        out[count] = (float(metrics.angular_errors_of_normals(normals, truth).mean()), after)
+        out[setting] = (float(metrics.angular_errors_of_normals(normals, truth).mean()), after)
     return out
 
 
-def warm_seconds(params, config, noisy, count: int) -> float:
-    """Median wall time of ``denoise`` with ``count`` rotations, after one untimed call."""
-    options = pipeline.DenoiseOptions(frame_rotations=count)
+def warm_seconds(params, config, noisy, setting: str) -> float:
+    """Median wall time of ``denoise`` with an averaging setting, after one untimed call."""
+    options = options_for(setting)
     pipeline.denoise(noisy, params, config, options)
     times = []
     for _ in range(TIMING_RUNS):
@@ -92,8 +112,8 @@ def warm_seconds(params, config, noisy, count: int) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
-    parser.add_argument("--counts", type=whole_numbers, default=[1, 2, 4, 8, 16],
-                        help="rotation counts (default: 1,2,4,8,16)")
+    parser.add_argument("--averaging", type=averaging_settings, default=["none", "signs", "random8"],
+                        help="frame averaging settings: none, signs, randomK (default: none,signs,random8)")
     parser.add_argument("--iterations", type=whole_numbers, default=[5, 10, 15, 20, 30, 45, 60, 100],
                         help="vertex-update iterations (default: 5,10,15,20,30,45,60,100)")
     parser.add_argument("--split", choices=("validation", "fit", "train"), default="validation",
@@ -111,8 +131,8 @@ def main(argv=None) -> int:
     names = sorted(splits["fit"] + splits["validation"]) if args.split == "train" else splits[args.split]
     dataset = CNRDataset(root / "synthetic", "train")
     rows = []
-    raw_sums = {c: 0.0 for c in args.counts}
-    after_sums = {(c, i): np.zeros(2) for c in args.counts for i in args.iterations}
+    raw_sums = {a: 0.0 for a in args.averaging}
+    after_sums = {(a, i): np.zeros(2) for a in args.averaging for i in args.iterations}
     largest = None
     for name in names:
         original = dataset.load_original(name)
@@ -121,42 +141,42 @@ def main(argv=None) -> int:
             noisy = fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
             if largest is None or len(noisy.faces) > len(largest[2].faces):
                 largest = (name, level, noisy)
-            errors = errors_by_setting(params, config, noisy, original, index, args.counts, args.iterations)
-            for count, (raw, after) in errors.items():
-                raw_sums[count] += raw
-                common = {"mesh": name, "faces": len(original.faces), "level": level, "frame_rotations": count, **about}
+            errors = errors_by_setting(params, config, noisy, original, index, args.averaging, args.iterations)
+            for setting, (raw, after) in errors.items():
+                raw_sums[setting] += raw
+                common = {"mesh": name, "faces": len(original.faces), "level": level, "frame_averaging": setting, **about}
                 rows.append({"metric": "angular_error_raw_normals", "value": raw, "unit": "deg", **common})
                 for steps, (angle, distance) in after.items():
-                    after_sums[count, steps] += (angle, distance)
+                    after_sums[setting, steps] += (angle, distance)
                     rows += [{"metric": "angular_error", "value": angle, "unit": "deg", "iterations": steps, **common},
                              {"metric": "vertex_distance", "value": distance, "unit": "bbox_diagonal",
                               "iterations": steps, **common}]
-                print(f"{name:10s} {level} rotations {count:3d}  raw {raw:5.2f}  after "
+                print(f"{name:10s} {level} {setting:8s}  raw {raw:5.2f}  after "
                       + "  ".join(f"{steps}: {angle:5.2f}" for steps, (angle, _) in after.items()), flush=True)
     cases = len(names) * len(LEVELS)
-    for count in args.counts:
-        common = {"mesh": args.split, "faces": None, "level": "all", "frame_rotations": count, "cases": cases, **about}
-        rows.append({"metric": "angular_error_raw_normals_mean", "value": raw_sums[count] / cases, "unit": "deg", **common})
+    for setting in args.averaging:
+        common = {"mesh": args.split, "faces": None, "level": "all", "frame_averaging": setting, "cases": cases, **about}
+        rows.append({"metric": "angular_error_raw_normals_mean", "value": raw_sums[setting] / cases, "unit": "deg", **common})
         for steps in args.iterations:
-            angle, distance = after_sums[count, steps] / cases
+            angle, distance = after_sums[setting, steps] / cases
             rows += [{"metric": "angular_error_mean", "value": float(angle), "unit": "deg", "iterations": steps, **common},
                      {"metric": "vertex_distance_mean", "value": float(distance), "unit": "bbox_diagonal",
                       "iterations": steps, **common}]
     name, level, noisy = largest
-    seconds = {count: warm_seconds(params, config, noisy, count) for count in args.counts}
-    for count, value in seconds.items():
-        common = {"mesh": name, "faces": len(noisy.faces), "level": level, "frame_rotations": count, **about}
+    seconds = {setting: warm_seconds(params, config, noisy, setting) for setting in args.averaging}
+    for setting, value in seconds.items():
+        common = {"mesh": name, "faces": len(noisy.faces), "level": level, "frame_averaging": setting, **about}
         rows += [{"metric": "denoise_seconds_warm", "value": value, "unit": "s", "runs": TIMING_RUNS, **common},
-                 {"metric": "denoise_seconds_ratio_to_first_count", "value": value / seconds[args.counts[0]],
-                  "unit": "1", "first_count": args.counts[0], **common}]
-        print(f"rotations {count:3d}: denoise {value:.2f} s on {name} ({len(noisy.faces)} faces)", flush=True)
+                 {"metric": "denoise_seconds_ratio_to_first_averaging", "value": value / seconds[args.averaging[0]],
+                  "unit": "1", "first_averaging": args.averaging[0], **common}]
+        print(f"{setting:8s}: denoise {value:.2f} s on {name} ({len(noisy.faces)} faces)", flush=True)
     for column, what in enumerate(("angular error (deg)", "vertex distance (1e-3 of the diagonal)")):
-        print(f"mean {what} over the {args.split} cases after the vertex update (rows: rotations; columns: iterations)")
-        print("      " + "".join(f"{steps:>8d}" for steps in args.iterations))
-        for count in args.counts:
-            print(f"{count:5d} " + "".join(f"{after_sums[count, steps][column] / cases * (1e3 if column else 1):8.3f}"
+        print(f"mean {what} over the {args.split} cases after the vertex update (rows: frame averaging; columns: iterations)")
+        print("         " + "".join(f"{steps:>8d}" for steps in args.iterations))
+        for setting in args.averaging:
+            print(f"{setting:8s} " + "".join(f"{after_sums[setting, steps][column] / cases * (1e3 if column else 1):8.3f}"
                                             for steps in args.iterations))
-    path = write_results(args.name, rows, {"counts": args.counts, "iterations": args.iterations,
+    path = write_results(args.name, rows, {"averaging": args.averaging, "iterations": args.iterations,
                                            "split": args.split, "meshes": names})
     print(f"wrote {path}")
     return 0

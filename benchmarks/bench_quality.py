@@ -1,13 +1,14 @@
 """The shipped model against the issue's quality bar, on the same test cases as the baselines.
 
-    python -m benchmarks.bench_quality [--model PATH] [--draws 3] [--iterations N] [--frame-rotations K]
+    python -m benchmarks.bench_quality [--model PATH] [--draws 3] [--iterations N]
+        [--frame-averaging none|signs|random] [--frame-rotations K]
 
 ``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
 package). Every ``synthetic/test`` original gets ``--draws`` fresh noise draws per level with the
 seeds of ``bench_baselines`` (so the noisy meshes are the very ones the baselines were scored
 on), plus the two real noisy test pairs. For each case: the network's raw normals and the mesh
-after the vertex update (``denoise``'s default options: 15 iterations, or ``--iterations N``;
-``--frame-rotations K`` for test-time rotation averaging over K frames), by mean angular error (degrees) and vertex-to-surface
+after the vertex update (``denoise``'s default options: 15 iterations, one pass of the network;
+or ``--iterations N``, ``--frame-averaging``), by mean angular error (degrees) and vertex-to-surface
 distance (bounding-box diagonals). The bars, from ``baselines.json``:
 
 - per level, the fresh-noise mean after vertex updating at most 0.85 x the best tuned baseline's;
@@ -101,8 +102,11 @@ def main(argv=None) -> int:
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
     parser.add_argument("--iterations", type=int, default=pipeline.DenoiseOptions().iterations,
                         help="vertex-update iterations (default: %(default)s, denoise's default)")
+    parser.add_argument("--frame-averaging", choices=pipeline.FRAME_AVERAGING,
+                        default=pipeline.DenoiseOptions().frame_averaging,
+                        help="DenoiseOptions.frame_averaging (default: %(default)s, denoise's default)")
     parser.add_argument("--frame-rotations", type=int, default=pipeline.DenoiseOptions().frame_rotations,
-                        help="test-time rotation averaging over K frames (DenoiseOptions.frame_rotations; "
+                        help="orientations for --frame-averaging random (DenoiseOptions.frame_rotations; "
                              "default: %(default)s, denoise's default)")
     parser.add_argument("--name", type=result_name, default="quality",
                         help="results in benchmarks/results/NAME.json and NAME.md (a candidate model: not 'quality')")
@@ -112,7 +116,8 @@ def main(argv=None) -> int:
         return 0
     if args.iterations < 0:
         parser.error(f"--iterations must be >= 0, got {args.iterations}")
-    options = pipeline.DenoiseOptions(iterations=args.iterations, frame_rotations=args.frame_rotations)
+    options = pipeline.DenoiseOptions(iterations=args.iterations, frame_averaging=args.frame_averaging,
+                                      frame_rotations=args.frame_rotations)
     params, config, described = load_any(args.model)
     digest = model_sha256(args.model)
     pipeline.enable_compilation_cache()
@@ -162,10 +167,12 @@ def main(argv=None) -> int:
 
     rows += bars(rows, names)
     extra = {"model": described, "sha256": digest, "network": {k: v for k, v in config.__dict__.items()},
-             "draws": args.draws, "iterations": options.iterations, "frame_rotations": options.frame_rotations}
+             "draws": args.draws, "iterations": options.iterations, "frame_averaging": options.frame_averaging,
+             "frame_rotations": options.frame_rotations}
     path = write_results(args.name, rows, extra)
     (RESULTS / f"{args.name}.md").write_text(markdown(
-        rows, f"{described}; {options.iterations} vertex-update iterations, frame_rotations={options.frame_rotations}"))
+        rows, f"{described}; {options.iterations} vertex-update iterations, frame averaging {options.frame_averaging}"
+        + (f" ({options.frame_rotations} orientations)" if options.frame_averaging == "random" else "")))
     print(f"wrote {path} and {RESULTS / (args.name + '.md')}")
     return 0
 

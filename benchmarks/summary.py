@@ -163,14 +163,16 @@ def main() -> int:
         out += ["## Inference options on the held-back training meshes (`inference_options.json`)", "",
                 header(options), "",
                 "Mean angular error after the vertex update (degrees), over "
-                f"{', '.join(options['meshes'])} at n1-n3; rows: rotations averaged over (`frame_rotations`), "
-                "columns: vertex-update iterations.", "",
-                "| rotations | " + " | ".join(str(i) for i in options["iterations"]) + " |",
-                "|---|" + "---|" * len(options["iterations"])]
-        for count in options["counts"]:
+                f"{', '.join(options['meshes'])} at n1-n3; rows: frame averaging (`DenoiseOptions.frame_averaging`; "
+                "randomK: the frame and K - 1 random rotations of it), columns: vertex-update iterations.", "",
+                "| frame averaging | " + " | ".join(str(i) for i in options["iterations"]) + " | denoise time |",
+                "|---|" + "---|" * (len(options["iterations"]) + 1)]
+        for setting in options["averaging"]:
             value = {r["iterations"]: r["value"] for r in options["rows"]
-                     if r["metric"] == "angular_error_mean" and r["frame_rotations"] == count}
-            out.append(f"| {count} | " + " | ".join(f"{value[i]:.3f}" for i in options["iterations"]) + " |")
+                     if r["metric"] == "angular_error_mean" and r["frame_averaging"] == setting}
+            timing = next(r for r in options["rows"] if r["metric"] == "denoise_seconds_warm" and r["frame_averaging"] == setting)
+            out.append(f"| {setting} | " + " | ".join(f"{value[i]:.3f}" for i in options["iterations"])
+                       + f" | {timing['value']:.2f} s ({timing['mesh']}, {timing['faces']:,} faces) |")
         out.append("")
     scans = load("scans")
     if scans:

@@ -57,11 +57,14 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
         help="meshes above this many faces are processed in overlapping patches, bounding memory (default: 120000)",
     )
     parser.add_argument(
-        "--rotations", type=int, default=None,
-        help="run the network in this many rotations of its frame and average the normals; helps on "
-        "near-symmetric shapes (a sphere), hurts on CAD parts, and takes proportionally longer "
-        "(default: %d)" % _defaults().frame_rotations,
+        "--frame-averaging", choices=("none", "signs", "random"), default=None,
+        help="average the network over orientations of its frame: one pass (none), the four sign choices of "
+        "its principal axes (signs: four passes; better on new meshes, worse on some CAD parts), or random "
+        "rotations (random: measured worse) (default: %s)"
+        % _defaults().frame_averaging,
     )
+    parser.add_argument("--rotations", type=int, default=None,
+                        help="how many orientations --frame-averaging random uses (default: %d)" % _defaults().frame_rotations)
 
 
 def _defaults():
@@ -86,6 +89,8 @@ def _options(args):
         changes["patch_faces"] = args.patch_faces
     if args.rotations is not None:
         changes["frame_rotations"] = args.rotations
+    if args.frame_averaging is not None:
+        changes["frame_averaging"] = args.frame_averaging
     return DenoiseOptions(**changes)
 
 

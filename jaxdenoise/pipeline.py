@@ -48,16 +48,24 @@ class DenoiseOptions:
       graph_kind: ``"extended"`` (faces sharing a vertex, paper 5.1) or ``"dual"``.
       seed: seeds the Graclus visiting order, the patch seeds and the averaging rotations;
         fixed for reproducibility.
-      frame_rotations: test-time rotation averaging. The network runs this many times, in its
-        own frame and in ``frame_rotations - 1`` random rotations of it, and the unit normals
-        are averaged (:func:`averaging_rotations`); 1 (the default) runs it once. The result
-        stays rotation-equivariant, since the rotations are taken relative to the network's
-        frame. Measured, it is no default: the bundled network has learnt to rely on its
-        principal-axis frame, where a CAD part's faces line up with the axes, and in rotated
-        frames it is worse (8 rotations: 8.03 against 7.34 degrees on the held-back training
-        meshes, ``benchmarks/results/inference_options.json``; part_Lp 1.4-1.6 worse). It helps
-        where that frame is arbitrary anyway, on near-symmetric shapes: sharp_sphere 0.54-0.60
-        better (``quality_tta8.json``).
+      frame_averaging: test-time averaging of the network over orientations of its frame; the
+        unit normals of every pass are averaged, and the result stays rotation-equivariant,
+        since the orientations are taken relative to the network's frame. ``"none"`` (the
+        default): one pass. ``"signs"``: the four right-handed sign choices of the principal
+        axes (:data:`AXIS_SIGNS`), four passes. Those axes are defined only up to their signs;
+        the network's frame picks them by the sign of the third moments, which is arbitrary
+        wherever a shape is nearly symmetric, and averaging over all four makes the result
+        independent of that choice (frame averaging, Puny et al., ICLR 2022). ``"random"``: the
+        frame and ``frame_rotations - 1`` random rotations of it. Measured with the bundled
+        network at 15 iterations (``benchmarks/results/inference_options.json`` and
+        ``inference_options_train.json``): on the three held-back training meshes signs lower
+        the error from 7.24 to 7.08 degrees (8 of 9 cases), but on the 21 meshes it was trained
+        on they raise it from 5.30 to 5.48 on average (not lower on 34 of 63 cases), by up to 3.7 on
+        CAD parts (abc_00007974, fandisk), so they are not the default; 8 random orientations
+        raise it everywhere (7.94 on the held-back meshes): the network relies on its principal
+        axes, along which a CAD part's faces line up. Networks with per-face frames
+        (``frame="local"``) have no frame to average over and run once.
+      frame_rotations: how many orientations ``frame_averaging="random"`` averages over.
     """
 
     iterations: int = DENOISE_ITERATIONS
@@ -66,17 +74,36 @@ class DenoiseOptions:
     halo_rings: int = 8
     graph_kind: str = "extended"
     seed: int = 0
-    frame_rotations: int = 1
+    frame_averaging: str = "none"
+    frame_rotations: int = 8
 
     def __post_init__(self):
+        if self.frame_averaging not in FRAME_AVERAGING:
+            raise ValueError(f"frame_averaging must be one of {FRAME_AVERAGING}, got {self.frame_averaging!r}")
         if isinstance(self.frame_rotations, bool) or not isinstance(self.frame_rotations, (int, np.integer)) \
                 or self.frame_rotations < 1:
             raise ValueError(f"frame_rotations must be a whole number >= 1, got {self.frame_rotations!r}")
 
 
-def averaging_rotations(count: int, seed: int = 0) -> np.ndarray:
-    """``[count, 3, 3]`` float32 rotations for :attr:`DenoiseOptions.frame_rotations`: the
-    identity, then ``count - 1`` rotations drawn uniformly from SO(3) with ``seed``."""
+FRAME_AVERAGING = ("none", "signs", "random")
+
+# The proper rotations that flip the signs of the frame's axes: the identity and the half turns
+# about each axis. Applied to the principal axes, they give every right-handed choice of signs.
+AXIS_SIGNS = np.array([np.diag(signs) for signs in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))],
+                      dtype=np.float32)
+
+
+def averaging_rotations(mode: str, count: int = 8, seed: int = 0) -> np.ndarray:
+    """``[k, 3, 3]`` float32 rotations of the network's frame for
+    :attr:`DenoiseOptions.frame_averaging`: ``"none"``, the identity; ``"signs"``,
+    :data:`AXIS_SIGNS`; ``"random"``, the identity then ``count - 1`` rotations drawn uniformly
+    from SO(3) with ``seed``."""
+    if mode == "none":
+        return np.eye(3, dtype=np.float32)[None]
+    if mode == "signs":
+        return AXIS_SIGNS.copy()
+    if mode != "random":
+        raise ValueError(f"frame averaging must be one of {FRAME_AVERAGING}, got {mode!r}")
     rotations = [np.eye(3)]
     if count > 1:
         rotations += list(Rotation.random(count - 1, random_state=seed).as_matrix())
@@ -137,16 +164,14 @@ def _apply(params, features, hierarchy, config, frame_rotation=None):
 
 
 def _averaged_outputs(params, config, inputs: NetworkInputs, options: DenoiseOptions):
-    """The network's output for one (sub)mesh, averaged over ``options.frame_rotations``
-    rotations of its frame: ``[n_pad, 3]`` unit normals, or a tuple of them per level."""
+    """The network's output for one (sub)mesh, averaged over the orientations of its frame that
+    ``options.frame_averaging`` names: ``[n_pad, 3]`` unit normals, or a tuple of them per level."""
     hierarchy = graph.to_device(inputs.hierarchy)
-    if options.frame_rotations == 1:
+    rotations = averaging_rotations(options.frame_averaging, options.frame_rotations, options.seed)
+    if len(rotations) == 1 or config.frame == "local":  # per-face frames: no frame to turn
         return _apply(params, inputs.features, hierarchy, config)
-    if config.frame == "local":
-        raise ValueError("frame_rotations > 1 needs a network with one frame per mesh; this one has "
-                         "frame='local', whose per-face frames leave no global rotation to average over")
     total = None
-    for rotation in averaging_rotations(options.frame_rotations, options.seed):
+    for rotation in rotations:
         out = _apply(params, inputs.features, hierarchy, config, rotation)
         out = out if isinstance(out, tuple) else (out,)
         total = list(out) if total is None else [t + o for t, o in zip(total, out)]

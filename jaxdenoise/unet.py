@@ -383,7 +383,7 @@ def apply(
       frame_rotation: optional ``[3, 3]`` rotation. The network then works in the frame
         ``frame_rotation @ axes`` (``axes``: the principal axes, or the identity with
         ``frame="none"``) and rotates its normals back. For test-time rotation averaging
-        (:attr:`jaxdenoise.pipeline.DenoiseOptions.frame_rotations`); not with ``frame="local"``,
+        (:attr:`jaxdenoise.pipeline.DenoiseOptions.frame_averaging`); not with ``frame="local"``,
         whose per-face frames already remove any global rotation.
 
     Returns:

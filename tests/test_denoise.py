@@ -148,7 +148,7 @@ def test_default_iterations_are_the_count_measured_best_on_the_training_meshes()
     if not results.is_file():
         pytest.skip("benchmarks/results/inference_options_train.json is not in this checkout")
     rows = [r for r in json.loads(results.read_text())["rows"]
-            if r["metric"] == "angular_error_mean" and r["frame_rotations"] == 1]
+            if r["metric"] == "angular_error_mean" and r["frame_averaging"] == pipeline.DenoiseOptions().frame_averaging]
     best = min(rows, key=lambda r: r["value"])
     assert pipeline.DenoiseOptions().iterations == pipeline.DENOISE_ITERATIONS == best["iterations"]
     paper = next(r for r in rows if r["iterations"] == 60)
@@ -160,5 +160,6 @@ def test_the_command_line_uses_the_library_defaults_unless_told():
 
     args = cli._parser().parse_args(["denoise", "in.obj", "out.obj"])
     assert cli._options(args) == pipeline.DenoiseOptions()
-    args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--iterations", "60", "--rotations", "4"])
-    assert cli._options(args) == pipeline.DenoiseOptions(iterations=60, frame_rotations=4)
+    args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--iterations", "60", "--frame-averaging",
+                                     "random", "--rotations", "4"])
+    assert cli._options(args) == pipeline.DenoiseOptions(iterations=60, frame_averaging="random", frame_rotations=4)
