@@ -35,7 +35,7 @@ import numpy as np
 
 from benchmarks.bench_clean_input import normals_graph_and_creases
 from benchmarks.bench_mean_filter import mean_filter_passes
-from benchmarks.bench_quality import LEVELS, load_any, model_sha256
+from benchmarks.bench_quality import LEVELS, model_and_about
 from benchmarks.common import meshes_or_say_why, result_name, write_results
 from jaxdenoise import mesh, metrics, pipeline, train
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
@@ -103,8 +103,7 @@ def main(argv=None) -> int:
     if root is None:
         return 0
     pipeline.enable_compilation_cache()
-    params, config, described = load_any(args.model)
-    about = {"model": described, "sha256": model_sha256(args.model)}
+    params, config, about = model_and_about(args.model)
     try:
         splits = split_names(root, args.validation_meshes, args.seed)
     except ValueError as error:  # more meshes held back than there are

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_generalisation import split_names
-from benchmarks.bench_quality import LEVELS, load_any, model_sha256
+from benchmarks.bench_quality import LEVELS, model_and_about
 from benchmarks.common import meshes_or_say_why, result_name, write_results
 from jaxdenoise import mesh, metrics, pipeline, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
@@ -125,8 +125,7 @@ def main(argv=None) -> int:
     if root is None:
         return 0
     pipeline.enable_compilation_cache()
-    params, config, described = load_any(args.model)
-    about = {"model": described, "sha256": model_sha256(args.model)}
+    params, config, about = model_and_about(args.model)
     splits = split_names(root, 3, 0)
     names = sorted(splits["fit"] + splits["validation"]) if args.split == "train" else splits[args.split]
     dataset = CNRDataset(root / "synthetic", "train")

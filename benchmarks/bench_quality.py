@@ -65,6 +65,13 @@ def load_any(path: Path | None) -> tuple[dict, unet.UNetConfig, str]:
     return (*weights.model_from_bytes(data, str(path)), f"model {path}")
 
 
+def model_and_about(path: Path | None) -> tuple[dict, unet.UNetConfig, dict]:
+    """``(params, config, about)``: :func:`load_any`, with the fields that name the model in a
+    results row (its description and the SHA-256 of its file)."""
+    params, config, described = load_any(path)
+    return params, config, {"model": described, "sha256": model_sha256(path)}
+
+
 def baseline_means(names: list[str]) -> tuple[dict, dict]:
     """``({level: (name, fresh mean over the meshes ``names``)} of the best baseline,
     {(mesh, baseline): real value})``. Means are over meshes of per-mesh means over draws, as
