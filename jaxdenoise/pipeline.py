@@ -27,7 +27,7 @@ from jaxdenoise import baselines, coarsening, facet_graph, graph, mesh, patches,
 # the vertices towards the normals' errors: over the 24 training meshes at n1-n3, 15 iterations
 # give the lowest mean angular error (5.30 degrees against 5.42 at 60) and a lower vertex distance
 # (0.664 against 0.704 x 1e-3 of the diagonal) (benchmarks/results/inference_options_train.json,
-# python -m benchmarks.bench_inference_options --counts 1 --split train). The tuned baselines
+# python -m benchmarks.bench_inference_options --averaging none,signs --split train). The tuned baselines
 # choose their vertex iterations on the training meshes too (bench_baselines).
 DENOISE_ITERATIONS = 15
 
