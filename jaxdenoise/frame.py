@@ -20,8 +20,15 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 FRAMES = ("none", "principal_axes")
+
+# The proper rotations that flip the signs of a frame's axes: the identity and the half turns
+# about each axis. Applied to the principal axes (``sign @ axes``), they give every right-handed
+# choice of the axes' signs, which the principal axes leave open.
+AXIS_SIGNS = np.array([np.diag(signs) for signs in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))],
+                      dtype=np.float32)
 
 
 def principal_axes(points: jnp.ndarray, mask: jnp.ndarray) -> jnp.ndarray:
@@ -41,6 +48,17 @@ def principal_axes(points: jnp.ndarray, mask: jnp.ndarray) -> jnp.ndarray:
     third_moment = jnp.sum((centred @ axes.T) ** 3, axis=0)
     axes = axes * jnp.where(third_moment < 0, -1.0, 1.0)[:, None]
     return jnp.stack([axes[0], axes[1], jnp.cross(axes[0], axes[1])])
+
+
+def sign_flip_of(rotation: jnp.ndarray) -> jnp.ndarray:
+    """One of :data:`AXIS_SIGNS`, picked by the signs of ``rotation[0, 0]`` and ``rotation[1, 1]``.
+
+    For a uniformly random rotation the four are equally likely (flipping the signs of its rows
+    by an element of AXIS_SIGNS is again uniform), and a network in the principal-axis frame
+    never sees the rotation itself, so training can draw a random sign choice of its frame from
+    the step's rotation, with no random state of its own (a resumed run draws the same)."""
+    index = (rotation[0, 0] < 0).astype(jnp.int32) + 2 * (rotation[1, 1] < 0).astype(jnp.int32)
+    return jnp.asarray(AXIS_SIGNS)[index]
 
 
 def to_frame(features: jnp.ndarray, axes: jnp.ndarray, extra_vectors: int = 0) -> jnp.ndarray:

@@ -19,7 +19,7 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from jaxdenoise import baselines, coarsening, facet_graph, graph, mesh, patches, unet, vertex_update, weights
+from jaxdenoise import baselines, coarsening, facet_graph, frame, graph, mesh, patches, unet, vertex_update, weights
 
 
 # The vertex-update iterations of denoise. The paper runs 60, "chosen empirically" for its
@@ -87,10 +87,7 @@ class DenoiseOptions:
 
 FRAME_AVERAGING = ("none", "signs", "random")
 
-# The proper rotations that flip the signs of the frame's axes: the identity and the half turns
-# about each axis. Applied to the principal axes, they give every right-handed choice of signs.
-AXIS_SIGNS = np.array([np.diag(signs) for signs in ((1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1))],
-                      dtype=np.float32)
+AXIS_SIGNS = frame.AXIS_SIGNS
 
 
 def averaging_rotations(mode: str, count: int = 8, seed: int = 0) -> np.ndarray:

@@ -78,6 +78,12 @@ class TrainConfig:
       real_noisy_fraction: where a real noisy file exists for the drawn mesh and level, the share
         of examples that use it rather than fresh noise on the original.
       noise_kind: the model of fresh noise (:func:`jaxdenoise.noise.displacements`).
+      frame_sign_flips: for a network in the principal-axis frame, run each step in a random one
+        of the four right-handed sign choices of its axes (:func:`jaxdenoise.frame.sign_flip_of`)
+        instead of the one the third moments pick. The network then learns every sign choice
+        of a shape, which ``DenoiseOptions(frame_averaging="signs")`` averages over; without
+        it, it sees each training shape in one sign choice only, and is worse in the others
+        (``benchmarks/results/inference_options_train.json``).
       pool_size: examples kept ready (see the module docstring).
       refresh_every: steps between two rebuilt pool slots.
       accumulate: examples whose gradients are averaged into one Adam update
@@ -154,8 +160,14 @@ class TrainConfig:
     init_from: str | None = None
     vertex_solver: str = "scan"
     implicit_strength: float = implicit_update.DEFAULT_STRENGTH
+    frame_sign_flips: bool = False
 
     def __post_init__(self):
+        if self.frame_sign_flips and self.network.frame != "principal_axes":
+            raise ValueError(f"frame_sign_flips flips the principal axes: it needs network.frame='principal_axes', "
+                             f"got {self.network.frame!r}")
+        if self.frame_sign_flips and self.unregistered:
+            raise ValueError("frame_sign_flips is implemented for the angle loss only")
         if self.accumulate < 1:
             raise ValueError(f"accumulate must be at least 1 example per update, got {self.accumulate}")
         if self.chamfer_target not in ("surface", "vertices"):
@@ -517,11 +529,15 @@ def rotate_features(features: jnp.ndarray, rotation: jnp.ndarray, extra_vectors:
     return frames.to_frame(features, rotation, extra_vectors)
 
 
-def loss_fn(params, features, hierarchy, rotation, rows, targets, weights, network: unet.UNetConfig):
+def loss_fn(params, features, hierarchy, rotation, rows, targets, weights, network: unet.UNetConfig,
+            sign_flips: bool = False):
     """Weighted mean angle (degrees) on the sampled ``rows [k]`` between the network's normals
-    for the rotated input and the rotated ``targets [k, 3]``; ``weights [k]`` are 0 on filler rows."""
+    for the rotated input and the rotated ``targets [k, 3]``; ``weights [k]`` are 0 on filler rows.
+    With ``sign_flips``, the network works in a sign choice of its axes drawn from ``rotation``
+    (:attr:`TrainConfig.frame_sign_flips`)."""
+    flip = frames.sign_flip_of(rotation) if sign_flips else None
     predicted = unet.apply(params, rotate_features(features, rotation, network.extra_vectors), hierarchy, network,
-                           rows=rows)
+                           rows=rows, frame_rotation=flip)
     angles = angle_degrees(predicted, targets @ rotation.T)
     return jnp.sum(weights * angles) / jnp.maximum(jnp.sum(weights), 1.0)
 
@@ -570,7 +586,7 @@ def train_step_for(config: TrainConfig) -> Callable:
     Its arguments after ``(params, opt_state)`` are those of :func:`step_arguments`."""
     if config.unregistered:
         return _cached_chamfer_step(_schedule_key(config), **_chamfer_options(config))
-    return _cached_step(_schedule_key(config), config.network)
+    return _cached_step(_schedule_key(config), config.network, config.frame_sign_flips)
 
 
 def _schedule_key(config: TrainConfig) -> tuple:
@@ -595,19 +611,22 @@ def _cached_chamfer_step(schedule: tuple, **options) -> Callable:
 
 
 @functools.lru_cache(maxsize=8)
-def _cached_step(schedule: tuple, network: unet.UNetConfig) -> Callable:
-    return make_train_step(_optimizer_of_key(schedule), network)
+def _cached_step(schedule: tuple, network: unet.UNetConfig, sign_flips: bool = False) -> Callable:
+    return make_train_step(_optimizer_of_key(schedule), network, sign_flips)
 
 
-def make_train_step(optimizer: optax.GradientTransformation, network: unet.UNetConfig) -> Callable:
+def make_train_step(optimizer: optax.GradientTransformation, network: unet.UNetConfig,
+                    sign_flips: bool = False) -> Callable:
     """A jitted ``(params, opt_state, features, hierarchy, rotation, rows, targets, weights) ->
-    (params, opt_state, loss)``. It compiles once per padded signature (see :attr:`Example.signature`)."""
+    (params, opt_state, loss)``. It compiles once per padded signature (see :attr:`Example.signature`).
+    ``sign_flips``: :attr:`TrainConfig.frame_sign_flips`."""
     if network.multi_scale:
         raise NotImplementedError("training the multi-scale heads is not implemented yet")
 
     @jax.jit
     def step(params, opt_state, features, hierarchy, rotation, rows, targets, weights):
-        loss, grads = jax.value_and_grad(loss_fn)(params, features, hierarchy, rotation, rows, targets, weights, network)
+        loss, grads = jax.value_and_grad(loss_fn)(params, features, hierarchy, rotation, rows, targets, weights, network,
+                                                  sign_flips)
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state, loss
 

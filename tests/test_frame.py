@@ -66,3 +66,44 @@ def test_network_in_the_frame_is_rotation_equivariant_and_without_it_is_not():
 def test_unknown_frame_is_refused():
     with pytest.raises(ValueError, match="frame must be one of"):
         unet.UNetConfig(frame="pca")
+
+
+def test_sign_flip_of_a_random_rotation_is_uniform_over_the_four_sign_choices():
+    rng = np.random.default_rng(0)
+    picks = [tuple(np.diag(np.asarray(frame.sign_flip_of(jnp.asarray(train.random_rotation(rng), jnp.float32))))
+                   .astype(int)) for _ in range(2000)]
+    counts = {choice: picks.count(choice) for choice in set(picks)}
+    assert set(counts) == {(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)}
+    assert all(abs(c / 2000 - 0.25) < 0.04 for c in counts.values()), counts
+    # It reads the signs of the first two diagonal entries.
+    for diagonal, index in (((1.0, 1.0, 1.0), 0), ((-1.0, 1.0, -1.0), 1), ((1.0, -1.0, -1.0), 2), ((-1.0, -1.0, 1.0), 3)):
+        np.testing.assert_array_equal(frame.sign_flip_of(jnp.diag(jnp.array(diagonal))), frame.AXIS_SIGNS[index])
+
+
+def test_training_with_sign_flips_sees_the_frame_in_the_sign_choice_its_rotation_draws():
+    # A network in the principal-axis frame gives the same loss for any rotation of the example;
+    # with sign flips, two rotations whose diagonals differ in sign give different frames, so
+    # (for an untrained network) different losses, and the same flip gives the same loss.
+    example = _example()
+    config = TINY.replace(frame="principal_axes")
+    params = unet.init_params(jax.random.key(1), config)
+    rows = jnp.arange(200, dtype=jnp.int32)
+    args = (jnp.asarray(example.features), example.hierarchy)
+    tail = (rows, jnp.asarray(example.targets[:200]), jnp.ones(200, jnp.float32), config)
+    rotation = jnp.asarray(train.random_rotation(np.random.default_rng(3)), jnp.float32)
+    flipped = jnp.asarray(np.diag([-1.0, -1.0, 1.0]), jnp.float32) @ rotation  # other signs of R00, R11
+    plain = [float(train.loss_fn(params, *args, r, *tail)) for r in (rotation, flipped)]
+    assert plain[0] == pytest.approx(plain[1], abs=1e-3)
+    with_flips = [float(train.loss_fn(params, *args, r, *tail, sign_flips=True)) for r in (rotation, flipped)]
+    assert abs(with_flips[0] - with_flips[1]) > 1e-2
+    same_flip = jnp.asarray(train.random_rotation(np.random.default_rng(11)), jnp.float32)
+    same_flip = jnp.asarray(np.diag(np.sign(np.diag(np.asarray(same_flip))) * np.sign(np.diag(np.asarray(rotation)))),
+                            jnp.float32) @ same_flip  # row signs set so its diagonal signs match rotation's
+    assert float(train.loss_fn(params, *args, same_flip, *tail, sign_flips=True)) == pytest.approx(with_flips[0], abs=1e-3)
+
+
+def test_sign_flips_need_the_principal_axis_frame_and_the_angle_loss():
+    with pytest.raises(ValueError, match="needs network.frame='principal_axes'"):
+        train.TrainConfig(network=TINY, frame_sign_flips=True)
+    with pytest.raises(ValueError, match="angle loss only"):
+        train.TrainConfig(network=TINY.replace(frame="principal_axes"), frame_sign_flips=True, loss="chamfer")
