@@ -150,8 +150,10 @@ def main() -> int:
     # before it (the plain network's last, then the two mean-blend ones), and the stage after
     # it, scored but not shipped (all four with 60 iterations, denoise's default then).
     titles = {"quality_60_iterations": "The shipped model with the paper's 60 vertex-update iterations",
-              "quality_he_blend4": "A later stage, not shipped (60 iterations),"}
-    for name in ("quality_60_iterations", "quality_he_long4", "quality_he_blend", "quality_he_blend2", "quality_he_blend4"):
+              "quality_he_blend4": "A later stage, not shipped (60 iterations),",
+              "quality_he_signs": "A later stage trained in every sign choice of its frame, not shipped yet,"}
+    for name in ("quality_60_iterations", "quality_he_long4", "quality_he_blend", "quality_he_blend2", "quality_he_blend4",
+                 "quality_he_signs"):
         candidate = load(name)
         if candidate:
             which = titles.get(name, "An earlier stage of the shipped model (60 iterations)")
