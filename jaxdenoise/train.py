@@ -163,6 +163,8 @@ class TrainConfig:
     frame_sign_flips: bool = False
 
     def __post_init__(self):
+        if not isinstance(self.frame_sign_flips, bool):
+            raise ValueError(f"frame_sign_flips must be True or False, got {self.frame_sign_flips!r}")
         if self.frame_sign_flips and self.network.frame != "principal_axes":
             raise ValueError(f"frame_sign_flips flips the principal axes: it needs network.frame='principal_axes', "
                              f"got {self.network.frame!r}")

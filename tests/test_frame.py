@@ -107,3 +107,5 @@ def test_sign_flips_need_the_principal_axis_frame_and_the_angle_loss():
         train.TrainConfig(network=TINY, frame_sign_flips=True)
     with pytest.raises(ValueError, match="angle loss only"):
         train.TrainConfig(network=TINY.replace(frame="principal_axes"), frame_sign_flips=True, loss="chamfer")
+    with pytest.raises(ValueError, match="frame_sign_flips must be True or False"):
+        train.TrainConfig(network=TINY.replace(frame="principal_axes"), frame_sign_flips="yes")
