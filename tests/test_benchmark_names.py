@@ -2,7 +2,7 @@
 
 import pytest
 
-from benchmarks import bench_clean_input, bench_generalisation, bench_inference_options
+from benchmarks import bench_clean_input, bench_generalisation, bench_inference_options, bench_multiscale_pooled
 
 
 @pytest.mark.parametrize("bench", [bench_clean_input, bench_generalisation, bench_inference_options])
@@ -28,3 +28,19 @@ def test_unknown_averaging_settings_are_refused(settings, capsys):
         bench_inference_options.main(["--averaging", settings])
     assert stop.value.code == 2
     assert "--averaging" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("schedule", ["80-20", "80-20-20-20", "5--1-15", "5-5-0", "a-b-c", "80,20,20"])
+def test_multiscale_schedules_that_are_not_three_counts_ending_above_zero_are_refused(schedule, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_multiscale_pooled.main(["--schedules", schedule])
+    assert stop.value.code == 2
+    assert "--schedules" in capsys.readouterr().err
+
+
+def test_multiscale_schedules_parse_and_the_papers_keep_their_committed_names():
+    assert bench_multiscale_pooled.schedules("80-20-20,0-0-15") == [(80, 20, 20), (0, 0, 15)]
+    assert bench_multiscale_pooled.method_name((80, 20, 20)) == "multi_scale_pooled"
+    assert bench_multiscale_pooled.method_name((20, 20, 60)) == "multi_scale_pooled_20_20_60"
+    assert bench_multiscale_pooled.method_name(60) == "single_scale"
+    assert bench_multiscale_pooled.method_name(120) == "single_scale_120"

@@ -215,6 +215,24 @@ def test_multiscale_with_singleton_clusters_is_single_scale():
     np.testing.assert_allclose(multi, single, atol=2e-6)
 
 
+def test_multiscale_with_no_coarse_iterations_is_single_scale():
+    # Real clusters this time (every face of a block in one node): with zero steps at the coarse
+    # levels, only the finest level's steps move the vertices.
+    prepared = prepare(trimesh.creation.icosphere(subdivisions=2))
+    vertices, faces = prepared.vertices, prepared.faces
+    noisy = _noisy(vertices, faces, 0.3, seed=8)
+    normals = _normals(vertices, faces)
+    to_1 = np.arange(len(faces)) // 4
+    to_2 = np.arange(to_1.max() + 1) // 4
+    coarse_1 = np.tile([0.0, 0.0, 1.0], (to_1.max() + 1, 1))
+    coarse_2 = np.tile([1.0, 0.0, 0.0], (to_2.max() + 1, 1))
+    multi = vu.multiscale_update(noisy, faces, [normals, coarse_1, coarse_2], [to_1, to_2], (0, 0, 15))
+    np.testing.assert_allclose(multi, vu.update_vertices(noisy, faces, normals, iterations=15), atol=2e-6)
+    # ... and the coarse steps, when there are some, do move them.
+    moved = vu.multiscale_update(noisy, faces, [normals, coarse_1, coarse_2], [to_1, to_2], (5, 0, 15))
+    assert np.abs(moved - multi).max() > 1e-3
+
+
 def test_multiscale_rejects_mismatched_levels():
     vertices, faces, normals = _tiny()
     with pytest.raises(ValueError):
