@@ -62,11 +62,34 @@ def core_table(result: dict) -> list[str]:
     return lines
 
 
+def options_section(name: str, where: str) -> list[str]:
+    """The table of ``bench_inference_options``: mean angular error by frame averaging and
+    vertex-update iterations, and the time of a whole ``denoise`` per averaging."""
+    options = load(name)
+    if not options:
+        return []
+    out = [f"## Inference options on {where} (`{name}.json`)", "", header(options), "",
+           "Mean angular error after the vertex update (degrees), over "
+           f"{', '.join(options['meshes'])} at n1-n3; rows: frame averaging (`DenoiseOptions.frame_averaging`; "
+           "randomK: the frame and K - 1 random rotations of it), columns: vertex-update iterations.", "",
+           "| frame averaging | " + " | ".join(str(i) for i in options["iterations"]) + " | denoise time |",
+           "|---|" + "---|" * (len(options["iterations"]) + 1)]
+    for setting in options["averaging"]:
+        value = {r["iterations"]: r["value"] for r in options["rows"]
+                 if r["metric"] == "angular_error_mean" and r["frame_averaging"] == setting}
+        timing = next(r for r in options["rows"] if r["metric"] == "denoise_seconds_warm" and r["frame_averaging"] == setting)
+        out.append(f"| {setting} | " + " | ".join(f"{value[i]:.3f}" for i in options["iterations"])
+                   + f" | {timing['value']:.2f} s ({timing['mesh']}, {timing['faces']:,} faces) |")
+    return out + [""]
+
+
 def generalisation_section(name: str) -> list[str]:
     generalisation = load(name)
     if not generalisation:
         return []
-    out = [f"## Training meshes against new ones (`{name}.json`, {generalisation['model']})", "", header(generalisation), "",
+    sha = generalisation.get("sha256")
+    model = generalisation["model"] + (f", SHA-256 {sha[:8]}…" if sha else "")
+    out = [f"## Training meshes against new ones (`{name}.json`, {model})", "", header(generalisation), "",
            "Raw-normal error of the model over the best k-pass neighbourhood mean of the noisy normals, "
            "the mean of that ratio per split and category (one fresh draw per mesh and level; "
            "`fit`: trained on, `validation`: held back, `test`: synthetic/test). Equal ratios across "
@@ -146,36 +169,22 @@ def main() -> int:
         out += ["## The shipped model against the issue's bars", "", header(quality), "",
                 f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
         out += bars_table(quality["rows"]) + [""]
-    # The same model with the paper's 60 vertex-update iterations; the bundled model's stages
-    # before it (the plain network's last, then the two mean-blend ones), and the stage after
-    # it, scored but not shipped (all four with 60 iterations, denoise's default then).
-    titles = {"quality_60_iterations": "The shipped model with the paper's 60 vertex-update iterations",
-              "quality_he_blend4": "A later stage, not shipped (60 iterations),",
-              "quality_he_signs": "A later stage trained in every sign choice of its frame, not shipped yet,"}
-    for name in ("quality_60_iterations", "quality_he_long4", "quality_he_blend", "quality_he_blend2", "quality_he_blend4",
-                 "quality_he_signs"):
+    # The bundled model's stages before it (the one it was trained from, at denoise's 15
+    # iterations and the paper's 60; the plain network's last and the two mean-blend stages, at
+    # 60), and a stage scored but not shipped.
+    titles = {"quality_he_blend3": "The stage it was trained from, bundled before it, at 15 iterations,",
+              "quality_60_iterations": "The same stage (`he_blend3`) with the paper's 60 vertex-update iterations",
+              "quality_he_blend4": "Another stage from `he_blend3`, not shipped (60 iterations),"}
+    for name in ("quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend", "quality_he_blend2",
+                 "quality_he_blend4"):
         candidate = load(name)
         if candidate:
             which = titles.get(name, "An earlier stage of the shipped model (60 iterations)")
             out += [f"## {which} against the same bars (`{name}.json`)", "", header(candidate), "",
                     f"Model: {candidate['model']}. Per mesh: `benchmarks/results/{name}.md`.", ""]
             out += bars_table(candidate["rows"]) + [""]
-    options = load("inference_options")
-    if options:
-        out += ["## Inference options on the held-back training meshes (`inference_options.json`)", "",
-                header(options), "",
-                "Mean angular error after the vertex update (degrees), over "
-                f"{', '.join(options['meshes'])} at n1-n3; rows: frame averaging (`DenoiseOptions.frame_averaging`; "
-                "randomK: the frame and K - 1 random rotations of it), columns: vertex-update iterations.", "",
-                "| frame averaging | " + " | ".join(str(i) for i in options["iterations"]) + " | denoise time |",
-                "|---|" + "---|" * (len(options["iterations"]) + 1)]
-        for setting in options["averaging"]:
-            value = {r["iterations"]: r["value"] for r in options["rows"]
-                     if r["metric"] == "angular_error_mean" and r["frame_averaging"] == setting}
-            timing = next(r for r in options["rows"] if r["metric"] == "denoise_seconds_warm" and r["frame_averaging"] == setting)
-            out.append(f"| {setting} | " + " | ".join(f"{value[i]:.3f}" for i in options["iterations"])
-                       + f" | {timing['value']:.2f} s ({timing['mesh']}, {timing['faces']:,} faces) |")
-        out.append("")
+    out += options_section("inference_options", "the held-back training meshes")
+    out += options_section("inference_options_train", "all the training meshes (where denoise's defaults were chosen)")
     scans = load("scans")
     if scans:
         out += ["## Scans (no ground truth)", "", header(scans), "",
@@ -248,7 +257,7 @@ def main() -> int:
                        f"{np.mean(get('angular_error_raw_normals_near_creases')):.2f} | "
                        f"{np.mean([b[1] for b in best.values()]):.2f} |")
         out.append("")
-    for name in ("generalisation", "generalisation_he_long4", "generalisation_he_blend"):
+    for name in ("generalisation", "generalisation_he_blend3", "generalisation_he_long4", "generalisation_he_blend"):
         out += generalisation_section(name)
     for name in ("fit_capacity", "fit_capacity_blend4"):
         out += capacity_section(name)
