@@ -316,7 +316,8 @@ def main() -> int:
         out.append("")
     multiscale = [(name, load(name)) for name in ("multiscale_pooled", "multiscale_pooled_clean",
                                                    "multiscale_pooled_clean_procedural", "multiscale_pooled_clean_smooth",
-                                                   "multiscale_pooled_smooth", "multiscale_start")]
+                                                   "multiscale_pooled_smooth", "multiscale_start", "multiscale_pooled_train",
+                                                   "multiscale_pooled_smooth_train", "multiscale_pooled_clean_smooth_train")]
     if any(result for _, result in multiscale):
         out += ["## Multi-scale against single-scale vertex updating", "",
                 "Mean vertex distance to the clean surface (1e-3 of the bounding-box diagonal) / mean angular error "
