@@ -174,9 +174,10 @@ def main() -> int:
     # 60), and a stage scored but not shipped.
     titles = {"quality_he_blend3": "The stage it was trained from, bundled before it, at 15 iterations,",
               "quality_60_iterations": "The same stage (`he_blend3`) with the paper's 60 vertex-update iterations",
-              "quality_he_blend4": "Another stage from `he_blend3`, not shipped (60 iterations),"}
-    for name in ("quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend", "quality_he_blend2",
-                 "quality_he_blend4"):
+              "quality_he_blend4": "Another stage from `he_blend3`, not shipped (60 iterations),",
+              "quality_he_signs2": "The stage after it (`he_signs2`), not shipped,"}
+    for name in ("quality_he_signs2", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
+                 "quality_he_blend2", "quality_he_blend4"):
         candidate = load(name)
         if candidate:
             which = titles.get(name, "An earlier stage of the shipped model (60 iterations)")
