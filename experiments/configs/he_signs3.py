@@ -4,7 +4,7 @@ cosine-decayed to 1e-6, on new examples (``example_seed`` 12) and the same valid
 draws (``seed``) as the earlier stages.
 
 Why: ``he_signs2`` (3,000 steps from 5e-5) ended validation at 7.70 against ``he_signs``' 7.75
-and gained only 0.01-0.04 degrees per level on the test set; short restarts at ever lower rates
+and gained only 0.01-0.03 degrees per level on the test set; short restarts at ever lower rates
 have stopped paying. A longer stage at the rate of ``he_blend3`` (1e-4) gives the sign-flip
 augmentation room to move the network further. It runs longer than a session: resume it from
 its committed checkpoint.
