@@ -44,3 +44,13 @@ def test_multiscale_schedules_parse_and_the_papers_keep_their_committed_names():
     assert bench_multiscale_pooled.method_name((20, 20, 60)) == "multi_scale_pooled_20_20_60"
     assert bench_multiscale_pooled.method_name(60) == "single_scale"
     assert bench_multiscale_pooled.method_name(120) == "single_scale_120"
+
+
+@pytest.mark.parametrize("argv, said", [(["--split", "train", "--meshes", "joint"], "--split train runs on every training mesh"),
+                                        (["--split", "train", "--procedural"], "--procedural uses"),
+                                        (["--procedural", "--meshes", "joint"], "--procedural uses")])
+def test_multiscale_options_that_name_two_sets_of_cases_are_refused(argv, said, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_multiscale_pooled.main(argv)
+    assert stop.value.code == 2
+    assert said in capsys.readouterr().err
