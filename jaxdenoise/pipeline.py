@@ -52,8 +52,8 @@ class DenoiseOptions:
         unit normals of every pass are averaged, and the result stays rotation-equivariant,
         since the orientations are taken relative to the network's frame. ``"none"`` (the
         default): one pass. ``"signs"``: the four right-handed sign choices of the principal
-        axes (:data:`jaxdenoise.frame.AXIS_SIGNS`), four passes. Those axes are defined only up to their signs;
-        the network's frame picks them by the sign of the third moments, which is arbitrary
+        axes (:data:`jaxdenoise.frame.AXIS_SIGNS`), four passes. Those axes are defined only up
+        to their signs; the network's frame picks them by the sign of the third moments, which is arbitrary
         wherever a shape is nearly symmetric, and averaging over all four makes the result
         independent of that choice (frame averaging, Puny et al., ICLR 2022). ``"random"``: the
         frame and ``frame_rotations - 1`` random rotations of it. Measured with the bundled
@@ -91,8 +91,8 @@ FRAME_AVERAGING = ("none", "signs", "random")
 def averaging_rotations(mode: str, count: int = 8, seed: int = 0) -> np.ndarray:
     """``[k, 3, 3]`` float32 rotations of the network's frame for
     :attr:`DenoiseOptions.frame_averaging`: ``"none"``, the identity; ``"signs"``,
-    :data:`jaxdenoise.frame.AXIS_SIGNS`; ``"random"``, the identity then ``count - 1`` rotations drawn uniformly
-    from SO(3) with ``seed``."""
+    :data:`jaxdenoise.frame.AXIS_SIGNS`; ``"random"``, the identity then ``count - 1`` rotations
+    drawn uniformly from SO(3) with ``seed``."""
     if mode == "none":
         return np.eye(3, dtype=np.float32)[None]
     if mode == "signs":

@@ -83,7 +83,7 @@ class TrainConfig:
         instead of the one the third moments pick. The network then learns every sign choice
         of a shape, which ``DenoiseOptions(frame_averaging="signs")`` averages over; without
         it, it sees each training shape in one sign choice only, and is worse in the others
-        (``benchmarks/results/inference_options_train.json``).
+        (``benchmarks/results/inference_options_train_he_blend3.json``).
       pool_size: examples kept ready (see the module docstring).
       refresh_every: steps between two rebuilt pool slots.
       accumulate: examples whose gradients are averaged into one Adam update

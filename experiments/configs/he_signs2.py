@@ -9,12 +9,10 @@ one more stage at a lower rate tests whether that gain keeps growing.
 """
 
 from experiments.configs import ExperimentConfig
-from experiments.configs.he_blend import blend_stage
-from experiments.configs.he_blend3 import BILATERAL_PASSES
+from experiments.configs.he_signs import signs_stage
 
 STAGE10 = "experiments/checkpoints/he_signs/model.msgpack"
 
 
 def get_config() -> ExperimentConfig:
-    config = blend_stage(STAGE10, steps=3_000, learning_rate=5e-5, example_seed=11, bilateral=BILATERAL_PASSES)
-    return config.replace(train=config.train.replace(frame_sign_flips=True))
+    return signs_stage(STAGE10, steps=3_000, learning_rate=5e-5, example_seed=11)

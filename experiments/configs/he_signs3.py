@@ -11,12 +11,10 @@ its committed checkpoint.
 """
 
 from experiments.configs import ExperimentConfig
-from experiments.configs.he_blend import blend_stage
-from experiments.configs.he_blend3 import BILATERAL_PASSES
+from experiments.configs.he_signs import signs_stage
 
 STAGE11 = "experiments/checkpoints/he_signs2/model.msgpack"
 
 
 def get_config() -> ExperimentConfig:
-    config = blend_stage(STAGE11, steps=6_000, learning_rate=1e-4, example_seed=12, bilateral=BILATERAL_PASSES)
-    return config.replace(train=config.train.replace(frame_sign_flips=True))
+    return signs_stage(STAGE11, steps=6_000, learning_rate=1e-4, example_seed=12)
