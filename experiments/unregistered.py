@@ -18,8 +18,9 @@ surface`` draws points on the clean surface instead, which share nothing with th
 leave a distance floor larger than the noise at these sizes: see
 ``jaxdenoise.train.TrainConfig.chamfer_target``). By default the Chamfer variants start from the
 standard model's parameters (``--chamfer-start scratch``: from a fresh initialisation, which
-600 CPU steps do not train far enough), so the comparison is between the standard model and the
-same model refined through the vertex update.
+600 CPU steps do not train far enough; ``--chamfer-start PATH``: from a saved checkpoint or model
+file, such as a standard model committed from an earlier run), so the comparison is between the
+standard model and the same model refined through the vertex update.
 
 Each is evaluated on the same noisy test meshes (the same noise draws) after its vertex update
 (the multi-scale network with the multi-scale update, as it was trained): the mean distance of
@@ -124,13 +125,23 @@ def report(rows: list[dict]) -> tuple[dict, str, str]:
     return summaries, markdown, svg
 
 
+def chamfer_start_file(chamfer_start: str, workdir: Path) -> str | None:
+    """The file whose parameters start the Chamfer variants (None: a fresh initialisation), for
+    ``chamfer_start`` ``"standard"`` (the standard model trained in ``workdir``), ``"scratch"``
+    or the path of a checkpoint or model file."""
+    if chamfer_start == "standard":
+        return str(Path(workdir) / VARIANTS["standard"][0] / "checkpoint.msgpack")
+    return None if chamfer_start == "scratch" else str(chamfer_start)
+
+
 def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_solver: str = "scan",
                        chamfer_target: str = "vertices", chamfer_start: str = "standard",
                        variants: tuple[str, ...] | None = None) -> dict:
     """Trains the three networks (resuming checkpoints in ``workdir``), evaluates them on the same
     test cases, writes the report; returns its summary. ``vertex_solver``, ``chamfer_target``:
     see :func:`variant_configs`; ``chamfer_start``: ``"standard"`` starts the Chamfer variants
-    from the standard model just trained, ``"scratch"`` from a fresh initialisation. ``variants``:
+    from the standard model just trained, ``"scratch"`` from a fresh initialisation, anything
+    else is the path of a checkpoint or model file to start them from. ``variants``:
     train and evaluate only these labels of :data:`VARIANTS` (default: all; a Chamfer variant
     started from the standard model needs the standard model's checkpoint in ``workdir``)."""
     workdir = Path(workdir)
@@ -142,7 +153,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
     print(f"training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
           f"testing on {len(test)} meshes", flush=True)
     models, runs = {}, {}
-    start_from = str(workdir / VARIANTS["standard"][0] / "checkpoint.msgpack") if chamfer_start == "standard" else None
+    start_from = chamfer_start_file(chamfer_start, workdir)
     for label, run_config in variant_configs(config.train, vertex_solver, chamfer_target, start_from).items():
         if variants is not None and label not in variants:
             continue
@@ -184,11 +195,15 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path]:
     parser.add_argument("--chamfer-target", choices=("vertices", "surface"), default="vertices",
                         help="the ground truth of the Chamfer losses: the clean vertices (eq. 7-8, default) or "
                              "points drawn on the clean surface (no vertex in common with the input)")
-    parser.add_argument("--chamfer-start", choices=("standard", "scratch"), default="standard",
-                        help="start the Chamfer variants from the standard model (default) or from scratch")
+    parser.add_argument("--chamfer-start", default="standard", metavar="{standard,scratch,PATH}",
+                        help="start the Chamfer variants from the standard model just trained (default), from "
+                             "scratch, or from the parameters in this checkpoint or model file")
     parser.add_argument("--variants", nargs="+", choices=tuple(VARIANTS),
                         help="train and evaluate only these networks (default: all three)")
     args = parser.parse_args(argv)
+    if args.chamfer_start not in ("standard", "scratch") and not Path(args.chamfer_start).is_file():
+        parser.error(f"--chamfer-start: {args.chamfer_start!r} is neither 'standard', 'scratch' nor an existing "
+                     "checkpoint or model file")
     return (config_from_arguments(args), Path(args.workdir),
             dict(vertex_solver=args.vertex_solver, chamfer_target=args.chamfer_target, chamfer_start=args.chamfer_start,
                  variants=tuple(args.variants) if args.variants else None))

@@ -185,3 +185,16 @@ def test_multiscale_prediction_by_patches_partitions_the_whole_mesh():
     assert split.clusters[1].shape == (n1,) and split.clusters[1].max() < n2
     result = pipeline.denoise(noisy, params, MULTI, pipeline.DenoiseOptions(patch_faces=500, halo_rings=2))
     assert np.isfinite(result.vertices).all() and result.vertices.shape == noisy.vertices.shape
+
+
+def test_chamfer_start_takes_a_saved_file_and_refuses_a_missing_one(tmp_path, capsys):
+    saved = tmp_path / "standard.msgpack"
+    saved.write_bytes(b"")
+    options = unregistered.parse_args(["--config", "test", "--chamfer-start", str(saved)])[2]
+    assert unregistered.chamfer_start_file(options["chamfer_start"], tmp_path / "work") == str(saved)
+    assert unregistered.chamfer_start_file("standard", tmp_path) == str(tmp_path / "standard" / "checkpoint.msgpack")
+    assert unregistered.chamfer_start_file("scratch", tmp_path) is None
+    with pytest.raises(SystemExit):
+        unregistered.parse_args(["--chamfer-start", str(tmp_path / "missing.msgpack")])
+    error = capsys.readouterr().err
+    assert "missing.msgpack" in error and "neither" in error

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from jaxdenoise.train import TrainConfig
 
-NAMES = ("test", "default", "paper", "shipped", "head_normal", "sharp", "assignment_paper", "assignment_spread", "assignment_ti", "normals_only", "local_frame", "bilateral_local", "he_init", "accumulate4", "he_cosine", "he_long", "unregistered_he", "unregistered_residual", "he_long2", "unregistered_smooth", "he_long3", "he_local_frame", "he_local_frame2", "he_long4", "he_long5", "he_blend", "he_blend2", "he_blend3", "he_blend4", "he_signs", "he_signs2", "he_signs3")
+NAMES = ("test", "default", "paper", "shipped", "head_normal", "sharp", "assignment_paper", "assignment_spread", "assignment_ti", "normals_only", "local_frame", "bilateral_local", "he_init", "accumulate4", "he_cosine", "he_long", "unregistered_he", "unregistered_residual", "he_long2", "unregistered_smooth", "he_long3", "he_local_frame", "he_local_frame2", "he_long4", "he_long5", "he_blend", "he_blend2", "he_blend3", "he_blend4", "he_signs", "he_signs2", "he_signs3", "unregistered_short")
 
 
 @dataclass(frozen=True)
