@@ -52,6 +52,7 @@ import trimesh
 
 from benchmarks.bench_inference_options import whole_numbers
 from benchmarks.common import meshes_or_say_why, write_results
+from experiments.configs import multiscale_schedules as schedules
 from jaxdenoise import mesh, metrics, noise, pipeline, vertex_update, weights
 from jaxdenoise.datasets import CNRDataset
 
@@ -60,22 +61,6 @@ DEFAULT_MESHES = "joint,nicolo,screwdriver,armadillo"
 TRAIN_SEED = 6000  # noise seeds 6000 + level index on the training meshes: draws no other benchmark uses
 PAPER_SCHEDULE = (80, 20, 20)
 PAPER_ITERATIONS = 60
-
-
-def schedules(text: str) -> list[tuple[int, int, int]]:
-    """``"80-20-20,20-20-60"`` -> ``[(80, 20, 20), (20, 20, 60)]``: iterations per level, coarsest
-    first, each a whole number >= 0 and the finest level's >= 1 (the result must fit the faces)."""
-    out = []
-    for item in text.split(","):
-        try:
-            counts = tuple(int(c) for c in item.split("-"))
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"a schedule is three whole numbers like 80-20-20, got {item!r}") from None
-        if len(counts) != 3 or min(counts) < 0 or counts[-1] < 1:
-            raise argparse.ArgumentTypeError(
-                f"a schedule is three whole numbers >= 0, coarsest first, the last >= 1; got {item!r}")
-        out.append(counts)
-    return out
 
 
 def method_name(iterations: int | tuple[int, ...]) -> str:

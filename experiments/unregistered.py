@@ -45,7 +45,7 @@ from pathlib import Path
 import trimesh
 
 from experiments import evaluation, synthetic
-from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments
+from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments, multiscale_schedules
 from jaxdenoise import metrics, pipeline, train, weights
 
 # Method label -> (work sub-folder, loss).
@@ -198,13 +198,21 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path]:
     parser.add_argument("--chamfer-start", default="standard", metavar="{standard,scratch,PATH}",
                         help="start the Chamfer variants from the standard model just trained (default), from "
                              "scratch, or from the parameters in this checkpoint or model file")
+    parser.add_argument("--multiscale-iterations", type=multiscale_schedules, metavar="A-B-C",
+                        help="the multi-scale variant's vertex-update iterations per level, coarsest first "
+                             "(default: the config's; the paper's are 80-20-20)")
     parser.add_argument("--variants", nargs="+", choices=tuple(VARIANTS),
                         help="train and evaluate only these networks (default: all three)")
     args = parser.parse_args(argv)
     if args.chamfer_start not in ("standard", "scratch") and not Path(args.chamfer_start).is_file():
         parser.error(f"--chamfer-start: {args.chamfer_start!r} is neither 'standard', 'scratch' nor an existing "
                      "checkpoint or model file")
-    return (config_from_arguments(args), Path(args.workdir),
+    config = config_from_arguments(args)
+    if args.multiscale_iterations:
+        if len(args.multiscale_iterations) != 1:
+            parser.error(f"--multiscale-iterations: one schedule, got {len(args.multiscale_iterations)}")
+        config = config.replace_train(multiscale_iterations=args.multiscale_iterations[0])
+    return (config, Path(args.workdir),
             dict(vertex_solver=args.vertex_solver, chamfer_target=args.chamfer_target, chamfer_start=args.chamfer_start,
                  variants=tuple(args.variants) if args.variants else None))
 

@@ -198,3 +198,14 @@ def test_chamfer_start_takes_a_saved_file_and_refuses_a_missing_one(tmp_path, ca
         unregistered.parse_args(["--chamfer-start", str(tmp_path / "missing.msgpack")])
     error = capsys.readouterr().err
     assert "missing.msgpack" in error and "neither" in error
+
+
+def test_multiscale_iterations_option_sets_the_schedule_and_refuses_bad_ones(capsys):
+    config = unregistered.parse_args(["--config", "test", "--multiscale-iterations", "2-2-60"])[0]
+    assert tuple(config.train.multiscale_iterations) == (2, 2, 60)
+    assert tuple(unregistered.parse_args(["--config", "test"])[0].train.multiscale_iterations) == \
+        tuple(CONFIG.train.multiscale_iterations)
+    for bad in ("2-2", "2-2-0", "80-20-20,5-5-15"):
+        with pytest.raises(SystemExit):
+            unregistered.parse_args(["--multiscale-iterations", bad])
+        assert "--multiscale-iterations" in capsys.readouterr().err

@@ -4,6 +4,7 @@ reference's training setting on the CNR training meshes)."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import importlib
 from dataclasses import dataclass
@@ -65,6 +66,22 @@ def get_config(name: str) -> ExperimentConfig:
     if name not in NAMES:
         raise ValueError(f"unknown configuration {name!r}; expected one of {', '.join(NAMES)}")
     return importlib.import_module(f"experiments.configs.{name}").get_config()
+
+
+def multiscale_schedules(text: str) -> list[tuple[int, int, int]]:
+    """``"80-20-20,20-20-60"`` -> ``[(80, 20, 20), (20, 20, 60)]``: iterations per level, coarsest
+    first, each a whole number >= 0 and the finest level's >= 1 (the result must fit the faces)."""
+    out = []
+    for item in text.split(","):
+        try:
+            counts = tuple(int(c) for c in item.split("-"))
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"a schedule is three whole numbers like 80-20-20, got {item!r}") from None
+        if len(counts) != 3 or min(counts) < 0 or counts[-1] < 1:
+            raise argparse.ArgumentTypeError(
+                f"a schedule is three whole numbers >= 0, coarsest first, the last >= 1; got {item!r}")
+        out.append(counts)
+    return out
 
 
 def add_common_arguments(parser, workdir: str) -> None:
