@@ -179,8 +179,12 @@ def svg_plot(summary: dict, title: str = "Mean angular error (degrees) by noise 
     methods = list(summary["overall"])
     colours = ["#999999", "#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b", "#e377c2", "#d62728", "#17becf"]
     top = max(max(per.values()) for _, per in groups) * 1.1 or 1.0
-    width, height, left, bottom, bar = 120 + 40 * len(methods) * len(groups), 360, 50, 300, 14
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width + 220}" height="{height}" font-family="sans-serif" font-size="11">',
+    height, left, bottom, bar, gap = 360, 50, 300, 14, 25
+    # The axis ends where the last group of bars does; the legend is as wide as its longest label
+    # (about 6.5 px a character at font-size 11).
+    width = left + 15 + len(groups) * (len(methods) * (bar + 2) + gap)
+    legend = 35 + int(6.5 * max(len(str(m)) for m in methods))
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width + legend}" height="{height}" font-family="sans-serif" font-size="11">',
            f'<text x="{left}" y="20" font-size="14">{title}</text>',
            f'<line x1="{left}" y1="{bottom}" x2="{width}" y2="{bottom}" stroke="black"/>',
            f'<line x1="{left}" y1="40" x2="{left}" y2="{bottom}" stroke="black"/>']
@@ -195,7 +199,7 @@ def svg_plot(summary: dict, title: str = "Mean angular error (degrees) by noise 
             out.append(f'<rect x="{x}" y="{bottom - h:.1f}" width="{bar}" height="{h:.1f}" fill="{colours[i % len(colours)]}"/>')
             x += bar + 2
         out.append(f'<text x="{(start + x) / 2:.1f}" y="{bottom + 15}" text-anchor="middle">{name}</text>')
-        x += 25
+        x += gap
     for i, m in enumerate(methods):
         y = 50 + 16 * i
         out.append(f'<rect x="{width + 10}" y="{y - 9}" width="10" height="10" fill="{colours[i % len(colours)]}"/>')

@@ -3,13 +3,14 @@ and ``experiments.unregistered`` end to end on the tiny configuration."""
 
 import io
 import json
+import re
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from experiments import synthetic, unregistered
+from experiments import evaluation, synthetic, unregistered
 from experiments.configs import get_config
 from jaxdenoise import mesh, pipeline, train
 
@@ -209,3 +210,36 @@ def test_multiscale_iterations_option_sets_the_schedule_and_refuses_bad_ones(cap
         with pytest.raises(SystemExit):
             unregistered.parse_args(["--multiscale-iterations", bad])
         assert "--multiscale-iterations" in capsys.readouterr().err
+
+
+def test_figure12_benchmark_pairs_each_committed_model_with_the_schedule_its_run_trained_it_with():
+    from benchmarks import bench_unregistered_figure12 as figure12
+    from benchmarks.common import RESULTS
+
+    models = figure12.models()
+    assert list(models) == list(figure12.VARIANTS)
+    for label, (params, config) in models.items():
+        _, schedule, run = figure12.VARIANTS[label]
+        trained = json.loads((RESULTS / run / "results.json").read_text())["config"]["train"]
+        assert config.network.multi_scale == (schedule is not None)
+        if schedule is not None:
+            assert tuple(config.multiscale_iterations) == tuple(trained["multiscale_iterations"]) == schedule
+            assert config.network.coarse_heads == trained["network"].get("coarse_heads", "direct")
+            assert label.endswith(f"({config.network.coarse_heads})")
+
+
+def test_plot_has_a_bar_per_method_and_group_inside_its_axis_and_room_for_every_label():
+    summary = {"by_category": {}, "by_level": {"n1": {"noisy": 2.0, "chamfer + multi-scale 80-20-20 (residual)": 1.0}},
+               "overall": {"noisy": 2.0, "chamfer + multi-scale 80-20-20 (residual)": 1.0}}
+    svg = evaluation.svg_plot(summary, "title")
+    width = float(re.search(r'<svg [^>]*width="([\d.]+)"', svg).group(1))
+    axis_end = float(re.search(r'<line x1="50" y1="300" x2="([\d.]+)"', svg).group(1))
+    bars = [(float(x), float(w), float(h)) for x, w, h in
+            re.findall(r'<rect x="([\d.]+)" y="[\d.]+" width="(14)" height="([\d.]+)"', svg)]
+    assert len(bars) == 4  # two methods in two groups (n1, all)
+    assert max(x + w for x, w, _ in bars) <= axis_end <= max(x + w for x, w, _ in bars) + 30
+    # Heights are in proportion, on an axis 260 px tall whose top is 1.1 x the largest value.
+    assert sorted(h for *_, h in bars) == pytest.approx([260 / 2.2, 260 / 2.2, 520 / 2.2, 520 / 2.2], abs=0.1)
+    label = "chamfer + multi-scale 80-20-20 (residual)"
+    label_x = float(re.search(r'<text x="([\d.]+)" y="[\d.]+">' + re.escape(label), svg).group(1))
+    assert label_x + 6 * len(label) <= width
