@@ -132,7 +132,8 @@ def unregistered_section() -> list[str]:
     out = ["## Learning from unregistered data (paper figure 12)", "",
            "Means over each run's test cases: vertex distance to the clean surface (1e-3 of the bounding-box "
            "diagonal) and angular error (degrees). Each folder's README gives its command; runs that share a "
-           "standard model list only the variants they trained.", "",
+           "standard model list only the variants they trained. `unregistered_figure12.md` puts the committed "
+           "models of these runs side by side (`python -m benchmarks.bench_unregistered_figure12`).", "",
            "| run | method | multi-scale schedule | coarse heads | vertex distance | angular error |",
            "|---|---|---|---|---|---|"]
     for folder in folders:

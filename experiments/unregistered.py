@@ -187,7 +187,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
     return {"summary": summaries, "rows": rows, "paths": paths, **meta}
 
 
-def parse_args(argv=None) -> tuple[ExperimentConfig, Path]:
+def parse_args(argv=None) -> tuple[ExperimentConfig, Path, dict]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_common_arguments(parser, workdir="runs/unregistered")
     parser.add_argument("--vertex-solver", choices=("scan", "implicit"), default="scan",
