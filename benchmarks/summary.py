@@ -197,13 +197,16 @@ def main() -> int:
         out += bars_table(quality["rows"]) + [""]
     # The bundled model's stages before it (the one it was trained from, at denoise's 15
     # iterations and the paper's 60; the plain network's last and the two mean-blend stages, at
-    # 60), and the stages scored but not shipped (two after it, one beside it).
+    # 60), and the models scored but not shipped (two stages after it, two means of its weights
+    # with theirs, one stage beside it).
     titles = {"quality_he_blend3": "The stage it was trained from, bundled before it, at 15 iterations,",
               "quality_60_iterations": "The same stage (`he_blend3`) with the paper's 60 vertex-update iterations",
               "quality_he_blend4": "Another stage from `he_blend3`, not shipped (60 iterations),",
               "quality_he_signs2": "The stage after it (`he_signs2`), not shipped,",
-              "quality_he_signs3": "The stage after that (`he_signs3`), not shipped,"}
-    for name in ("quality_he_signs2", "quality_he_signs3", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
+              "quality_he_signs3": "The stage after that (`he_signs3`), not shipped,",
+              "quality_he_signs_soup": "The mean of the weights of `he_signs`, `he_signs2` and `he_signs3`, not shipped,",
+              "quality_he_signs_soup2": "The mean of the weights of `he_signs` and `he_signs2`, not shipped,"}
+    for name in ("quality_he_signs2", "quality_he_signs3", "quality_he_signs_soup", "quality_he_signs_soup2", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
                  "quality_he_blend2", "quality_he_blend4"):
         candidate = load(name)
         if candidate:
