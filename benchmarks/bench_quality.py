@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS, meshes_or_say_why, result_name, write_results
-from jaxdenoise import baselines, mesh, metrics, pipeline, train, unet, weights
+from jaxdenoise import baselines, mesh, metrics, pipeline, train, unet, vertex_update, weights
 from jaxdenoise.datasets import CNRDataset
 
 LEVELS = ("n1", "n2", "n3")
@@ -126,6 +126,9 @@ def main(argv=None) -> int:
     options = pipeline.DenoiseOptions(iterations=args.iterations, frame_averaging=args.frame_averaging,
                                       frame_rotations=args.frame_rotations)
     params, config, described = load_any(args.model)
+    if config.multi_scale:
+        parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "
+                     "denoise's default (experiments.unregistered scores multi-scale ones)")
     digest = model_sha256(args.model)
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
@@ -135,10 +138,12 @@ def main(argv=None) -> int:
     rows = []
 
     def run(name, noisy, original, index, diagonal, level, draw, source):
+        # What denoise does, with the raw normals kept for scoring: one network pass, not two.
         start = time.perf_counter()
         prepared = mesh.prepare(noisy)
         raw = pipeline.predict_normals(prepared, params, config, options)
-        result = pipeline.denoise(noisy, params, config, options)
+        vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, raw, iterations=options.iterations)
+        result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
         seconds = time.perf_counter() - start
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
         # Where the errors lie: the share of faces off by more than 10 degrees, ours and bilateral's.

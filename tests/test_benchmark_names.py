@@ -54,3 +54,20 @@ def test_multiscale_options_that_name_two_sets_of_cases_are_refused(argv, said, 
         bench_multiscale_pooled.main(argv)
     assert stop.value.code == 2
     assert said in capsys.readouterr().err
+
+
+def test_quality_refuses_a_multi_scale_model_it_would_score_with_the_single_scale_update(tmp_path, capsys):
+    import jax
+
+    from benchmarks import bench_quality
+    from benchmarks.common import meshes_dir
+    from jaxdenoise import unet, weights
+
+    if meshes_dir() is None:
+        pytest.skip("reference meshes not found: bench_quality stops before loading the model")
+    network = unet.UNetConfig(widths=(4, 4, 4), head_width=8, multi_scale=True)
+    path = weights.save_model(tmp_path / "multi.msgpack", unet.init_params(jax.random.key(0), network), network)
+    with pytest.raises(SystemExit) as stop:
+        bench_quality.main(["--model", str(path), "--name", "quality_test_refused"])
+    assert stop.value.code == 2
+    assert "multi-scale network" in capsys.readouterr().err
