@@ -45,9 +45,7 @@ def main(argv=None) -> int:
     parser.add_argument("out", help="the model file to write")
     parser.add_argument("models", nargs="+", help="model files of one network (two or more)")
     args = parser.parse_args(argv)
-    if len(args.models) < 2:
-        parser.error(f"averaging needs at least two model files, got {len(args.models)}")
-    try:
+    try:  # average() refuses fewer than two models, and models of other networks
         params, config = average([weights.load_model(path) for path in args.models])
     except ValueError as error:  # weights.WeightsError included
         parser.error(str(error))
