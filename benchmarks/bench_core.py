@@ -1,7 +1,8 @@
 """Speed and memory of the core pipeline on real meshes (issue 2's targets).
 
 For each mesh: preprocessing (prepare + facet graph + Graclus hierarchy + features + padding),
-the network forward pass (random weights), 60 vertex-update iterations, each as the median of
+the network forward pass (random weights), 60 vertex-update iterations, the bilateral refinement
+that ``denoise`` runs after the update by default, each as the median of
 warm runs, plus cold compile times; and the peak resident memory of a whole ``denoise`` call,
 measured in a fresh process per mesh so that earlier meshes do not inflate it.
 
@@ -22,7 +23,7 @@ import numpy as np
 import trimesh
 
 from benchmarks.common import median_seconds, meshes_or_say_why, timed, write_results
-from jaxdenoise import graph, mesh, unet, vertex_update
+from jaxdenoise import graph, mesh, refinement, unet, vertex_update
 from jaxdenoise.pipeline import DenoiseOptions, _apply, network_inputs
 
 MESHES = {
@@ -73,6 +74,12 @@ def bench_mesh(name: str, m: trimesh.Trimesh, repeats: int, params, config) -> l
     t_vu, _ = median_seconds(update, repeats=repeats)
     row("vertex_update_first_call", t_cold_vu, "s", iterations=60)
     row("vertex_update", t_vu, "s", iterations=60)
+
+    # denoise's default step after the update: one bilateral pass (graph, weights) and 15 more iterations.
+    updated = update()
+    refine = lambda: refinement.refine(updated, prepared.faces, **refinement.REFINEMENT)
+    t_refine, _ = median_seconds(refine, repeats=repeats)
+    row("refinement", t_refine, "s", **refinement.REFINEMENT)
     return rows
 
 

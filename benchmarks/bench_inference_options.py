@@ -69,8 +69,10 @@ def averaging_settings(text: str) -> list[str]:
 
 
 def options_for(setting: str, iterations: int | None = None) -> pipeline.DenoiseOptions:
-    """``DenoiseOptions`` for an averaging setting name (``iterations``: denoise's default if None)."""
-    changes = {} if iterations is None else {"iterations": iterations}
+    """``DenoiseOptions`` for an averaging setting name (``iterations``: denoise's default if None),
+    without the refinement after the vertex update."""
+    # The paper's pipeline: the refinement after the vertex update is chosen by bench_refinement.
+    changes = {"refinement": "none"} if iterations is None else {"iterations": iterations, "refinement": "none"}
     if setting.startswith("random"):
         return pipeline.DenoiseOptions(frame_averaging="random", frame_rotations=int(setting[len("random"):]), **changes)
     return pipeline.DenoiseOptions(frame_averaging=setting, **changes)

@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     start_network = dataclasses.replace(standard_network, multi_scale=True, coarse_heads="residual")
     # Exactly what the residual run starts from: the standard parameters, zero-output coarse heads.
     start = train.initial_params(standard_path, unet.init_params(jax.random.key(0), start_network))
-    single = pipeline.DenoiseOptions(iterations=60, patch_faces=120_000)
+    single = pipeline.DenoiseOptions(iterations=60, patch_faces=120_000, refinement="none")
     multi = dataclasses.replace(single, multiscale_iterations=MULTISCALE_ITERATIONS)
     methods = {
         "single_scale": (standard, standard_network, single),

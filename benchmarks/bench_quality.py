@@ -1,15 +1,16 @@
 """The shipped model against the issue's quality bar, on the same test cases as the baselines.
 
     python -m benchmarks.bench_quality [--model PATH] [--draws 3] [--iterations N]
-        [--frame-averaging none|signs|random] [--frame-rotations K]
+        [--frame-averaging none|signs|random] [--frame-rotations K] [--refinement bilateral|none]
 
 ``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
 package). Every ``synthetic/test`` original gets ``--draws`` fresh noise draws per level with the
 seeds of ``bench_baselines`` (so the noisy meshes are the very ones the baselines were scored
 on), plus the two real noisy test pairs. For each case: the network's raw normals and the mesh
-after the vertex update (``denoise``'s default options: 15 iterations, one pass of the network;
-or ``--iterations N``, ``--frame-averaging``), by mean angular error (degrees) and vertex-to-surface
-distance (bounding-box diagonals). The bars, from ``baselines.json``:
+after the vertex update (``denoise``'s default options: one pass of the network, 15 iterations,
+then the bilateral refinement; or ``--iterations N``, ``--frame-averaging``, ``--refinement none``
+for the paper's pipeline), by mean angular error (degrees) and vertex-to-surface distance
+(bounding-box diagonals). The bars, from ``baselines.json``:
 
 - per level, the fresh-noise mean after vertex updating at most 0.85 x the best tuned baseline's;
 - at n2, the mean over joint, part_Lp, screwdriver, nicolo and carter100K at most the mean of
@@ -33,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS, meshes_or_say_why, result_name, write_results
-from jaxdenoise import baselines, mesh, metrics, pipeline, train, unet, vertex_update, weights
+from jaxdenoise import baselines, mesh, metrics, pipeline, refinement, train, unet, vertex_update, weights
 from jaxdenoise.datasets import CNRDataset
 
 LEVELS = ("n1", "n2", "n3")
@@ -115,6 +116,9 @@ def main(argv=None) -> int:
     parser.add_argument("--frame-rotations", type=int, default=pipeline.DenoiseOptions().frame_rotations,
                         help="orientations for --frame-averaging random (DenoiseOptions.frame_rotations; "
                              "default: %(default)s, denoise's default)")
+    parser.add_argument("--refinement", choices=refinement.REFINEMENTS, default=pipeline.DenoiseOptions().refinement,
+                        help="DenoiseOptions.refinement after the vertex update (default: %(default)s, denoise's "
+                             "default; none: the paper's pipeline)")
     parser.add_argument("--name", type=result_name, default="quality",
                         help="results in benchmarks/results/NAME.json and NAME.md (a candidate model: not 'quality')")
     args = parser.parse_args(argv)
@@ -124,7 +128,7 @@ def main(argv=None) -> int:
     if args.iterations < 0:
         parser.error(f"--iterations must be >= 0, got {args.iterations}")
     options = pipeline.DenoiseOptions(iterations=args.iterations, frame_averaging=args.frame_averaging,
-                                      frame_rotations=args.frame_rotations)
+                                      frame_rotations=args.frame_rotations, refinement=args.refinement)
     params, config, described = load_any(args.model)
     if config.multi_scale:
         parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "
@@ -143,6 +147,7 @@ def main(argv=None) -> int:
         prepared = mesh.prepare(noisy)
         raw = pipeline.predict_normals(prepared, params, config, options)
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, raw, iterations=options.iterations)
+        vertices = pipeline.refine(vertices, prepared.faces, options)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
         seconds = time.perf_counter() - start
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
@@ -180,11 +185,12 @@ def main(argv=None) -> int:
     rows += bars(rows, names)
     extra = {"model": described, "sha256": digest, "network": {k: v for k, v in config.__dict__.items()},
              "draws": args.draws, "iterations": options.iterations, "frame_averaging": options.frame_averaging,
-             "frame_rotations": options.frame_rotations}
+             "frame_rotations": options.frame_rotations, "refinement": options.refinement}
     path = write_results(args.name, rows, extra)
     (RESULTS / f"{args.name}.md").write_text(markdown(
         rows, f"{described}; {options.iterations} vertex-update iterations, frame averaging {options.frame_averaging}"
-        + (f" ({options.frame_rotations} orientations)" if options.frame_averaging == "random" else "")))
+        + (f" ({options.frame_rotations} orientations)" if options.frame_averaging == "random" else "")
+        + f", refinement {options.refinement}"))
     print(f"wrote {path} and {RESULTS / (args.name + '.md')}")
     return 0
 

@@ -78,7 +78,8 @@ def main(argv=None) -> int:
     config = get_config("unregistered_he")
     _, test = synthetic.load_data(config)
     cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
-    options = pipeline.DenoiseOptions(iterations=config.vertex_iterations, patch_faces=config.inference_patch_faces)
+    options = pipeline.DenoiseOptions(iterations=config.vertex_iterations, patch_faces=config.inference_patch_faces,
+                                      refinement="none")  # as experiments.unregistered scores
     evaluated = unregistered.evaluate(cases, models(), options)
     summaries, markdown, svg = unregistered.report(evaluated)
 

@@ -83,6 +83,27 @@ def options_section(name: str, where: str) -> list[str]:
     return out + [""]
 
 
+def refinement_section(name: str = "refinement_train") -> list[str]:
+    """The table of ``bench_refinement``: the best settings of the bilateral refinement after the
+    vertex update, and none, by mean angular error over the training meshes."""
+    result = load(name)
+    if not result:
+        return []
+    means = {r["refinement"]: r for r in result["rows"] if r["metric"] == "angular_error_mean"}
+    distances = {r["refinement"]: r["value"] for r in result["rows"] if r["metric"] == "vertex_distance_mean"}
+    ranked = sorted(means, key=lambda k: means[k]["value"])
+    shown = ranked[:8] + ([] if "none" in ranked[:8] else ["none"])
+    cases = means["none"]["cases"]
+    out = [f"## Refinement after the vertex update, chosen on the training meshes (`{name}.json`)", "", header(result), "",
+           f"Mean over {cases} cases ({len(result['meshes'])} training meshes at n1-n3, one fresh draw each) after "
+           f"{result['vertex_iterations_before']} vertex-update iterations and the refinement "
+           f"(`DenoiseOptions.refinement`, `jaxdenoise.refinement`); the best {len(ranked[:8])} of "
+           f"{len(ranked) - 1} settings, and none.", "",
+           "| refinement | angular error (deg) | vertex distance (1e-3 of the diagonal) |", "|---|---|---|"]
+    out += [f"| {k} | {means[k]['value']:.3f} | {distances[k] * 1e3:.3f} |" for k in shown]
+    return out + [""]
+
+
 def generalisation_section(name: str) -> list[str]:
     generalisation = load(name)
     if not generalisation:
@@ -199,14 +220,15 @@ def main() -> int:
     # iterations and the paper's 60; the plain network's last and the two mean-blend stages, at
     # 60), and the models scored but not shipped (two stages after it, two means of its weights
     # with theirs, one stage beside it).
-    titles = {"quality_he_blend3": "The stage it was trained from, bundled before it, at 15 iterations,",
+    titles = {"quality_without_refinement": "The bundled model without the refinement (the paper's pipeline)",
+              "quality_he_blend3": "The stage it was trained from, bundled before it, at 15 iterations,",
               "quality_60_iterations": "The same stage (`he_blend3`) with the paper's 60 vertex-update iterations",
               "quality_he_blend4": "Another stage from `he_blend3`, not shipped (60 iterations),",
               "quality_he_signs2": "The stage after it (`he_signs2`), not shipped,",
               "quality_he_signs3": "The stage after that (`he_signs3`), not shipped,",
               "quality_he_signs_soup": "The mean of the weights of `he_signs`, `he_signs2` and `he_signs3`, not shipped,",
               "quality_he_signs_soup2": "The mean of the weights of `he_signs` and `he_signs2`, not shipped,"}
-    for name in ("quality_he_signs2", "quality_he_signs3", "quality_he_signs_soup", "quality_he_signs_soup2", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
+    for name in ("quality_without_refinement", "quality_he_signs2", "quality_he_signs3", "quality_he_signs_soup", "quality_he_signs_soup2", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
                  "quality_he_blend2", "quality_he_blend4"):
         candidate = load(name)
         if candidate:
@@ -216,6 +238,7 @@ def main() -> int:
             out += bars_table(candidate["rows"]) + [""]
     out += options_section("inference_options", "the held-back training meshes")
     out += options_section("inference_options_train", "all the training meshes (where denoise's defaults were chosen)")
+    out += refinement_section()
     scans = load("scans")
     if scans:
         out += ["## Scans (no ground truth)", "", header(scans), "",

@@ -2,8 +2,10 @@
 
 The mean angular error (degrees, :func:`jaxdenoise.metrics.mean_angular_error`) of every test mesh
 at every noise level, for: the noisy input, each baseline with parameters tuned on training
-meshes only, the network's raw normals (before any vertex moves), and the network followed by
-the vertex update (the paper's reported number). Averages per category and per level.
+meshes only, the network's raw normals (before any vertex moves), the network followed by
+the vertex update (the paper's reported number), and that result after the bilateral refinement
+that ``denoise`` runs by default (:mod:`jaxdenoise.refinement`; not in the paper). Averages per
+category and per level.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from typing import Sequence
 import numpy as np
 import trimesh
 
-from jaxdenoise import baselines, metrics, mesh, noise, pipeline, unet, vertex_update
+from jaxdenoise import baselines, metrics, mesh, noise, pipeline, refinement, unet, vertex_update
 from jaxdenoise.train import TrainingMesh
 
 # A few points per baseline, around the documented grids' best values on the shared training
@@ -33,6 +35,7 @@ SMALL_GRIDS = {
 }
 
 NOISY, RAW, UPDATED = "noisy", "network (raw normals)", "network + vertex update"
+REFINED = "network + vertex update + refinement"
 
 
 @dataclass
@@ -105,7 +108,8 @@ def evaluate(cases: Sequence[TestCase], params, network: unet.UNetConfig, tuned:
              vertex_iterations: int = 60, patch_faces: int = 60_000) -> list[dict]:
     """One row ``{"mesh", "category", "level", "source", "faces", "method", "angular_error",
     "seconds"}`` per test case and method."""
-    options = pipeline.DenoiseOptions(iterations=vertex_iterations, patch_faces=patch_faces)
+    options = pipeline.DenoiseOptions(iterations=vertex_iterations, patch_faces=patch_faces,
+                                      refinement="none")  # the paper's pipeline
     rows = []
     for case in cases:
         common = {"mesh": case.name, "category": case.category, "level": case.level, "source": case.source,
@@ -127,6 +131,9 @@ def evaluate(cases: Sequence[TestCase], params, network: unet.UNetConfig, tuned:
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=vertex_iterations)
         result = prepared.to_trimesh(vertices, np.asarray(case.noisy.faces))
         rows.append({**common, "method": UPDATED, "angular_error": metrics.mean_angular_error(result, case.original),
+                     "seconds": time.perf_counter() - start})
+        refined = prepared.to_trimesh(refinement.refine(vertices, prepared.faces), np.asarray(case.noisy.faces))
+        rows.append({**common, "method": REFINED, "angular_error": metrics.mean_angular_error(refined, case.original),
                      "seconds": time.perf_counter() - start})
     return rows
 

@@ -128,6 +128,19 @@ def _length_sentence(stages: list) -> str:
     return out + " (`benchmarks/results/learning_curve.json`)."
 
 
+def _baseline_ratios(scored: dict | None, model_sha: str) -> str:
+    """``" (its mean is 1.09 / 0.99 / 0.97 times bilateral's at n1 / n2 / n3)"`` from the bar rows
+    of ``quality.json``, only where that file scored these very weights."""
+    if scored is None or scored.get("sha256") != model_sha:
+        return ""
+    ratios = {r["level"]: r["ratio"] for r in scored["rows"] if r["metric"] == "bar_fresh_vs_best_baseline"}
+    if not ratios:
+        return ""
+    levels = sorted(ratios)
+    return (f" (its mean is {' / '.join(f'{ratios[k]:.2f}' for k in levels)} times that baseline's at "
+            f"{' / '.join(levels)})")
+
+
 def card() -> str:
     provenance = json.loads((PACKAGE_WEIGHTS / "provenance.json").read_text())
     training = provenance["training"]
@@ -181,14 +194,17 @@ def card() -> str:
         lines.append("Not yet measured for these weights: run `python -m benchmarks.bench_quality`, then "
                      "`python -m experiments.ship --card`.")
     else:
+        refined = scored.get("refinement", "none") == "bilateral"
         lines += [f"From `benchmarks/results/quality.json` ({scored['date'][:10]}, `{scored['command']}`): "
-                  f"mean angular error after {scored.get('iterations', 60)} vertex-update iterations (denoise's "
-                  "default), degrees; fresh noise is 3 draws per "
+                  f"mean angular error after {scored.get('iterations', 60)} vertex-update iterations"
+                  + (" and the bilateral refinement of `jaxdenoise.refinement`" if refined else "")
+                  + f" (denoise's default{'s' if refined else ''}), degrees; fresh noise is 3 draws per "
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
-    lines += ["", "## Limits", "", "- It does not reach the paper's numbers nor beat tuned bilateral normal filtering on "
-              "average. Its median error per face is near bilateral's (`quality.md`), but it leaves many more faces "
-              "off by over 10 degrees: it rounds sharp edges." + _crease_sentence(model_sha),
+    lines += ["", "## Limits", "", "- It does not reach the paper's numbers, nor 0.85 times the error of tuned "
+              "bilateral normal filtering, the best classic baseline" + _baseline_ratios(scored, model_sha)
+              + ". It leaves more faces off by over 10 degrees than bilateral filtering (`quality.md`): its "
+              "normals round sharp edges." + _crease_sentence(model_sha),
               "- " + _length_sentence(stages),
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]

@@ -173,7 +173,8 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
             "final_validation": next((h["validation"] for h in reversed(result.history) if "validation" in h), None),
         }
     cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
-    options = pipeline.DenoiseOptions(iterations=config.vertex_iterations, patch_faces=config.inference_patch_faces)
+    options = pipeline.DenoiseOptions(iterations=config.vertex_iterations, patch_faces=config.inference_patch_faces,
+                                      refinement="none")  # the paper's pipeline, as the runs scored
     rows = evaluate(cases, models, options)
     summaries, markdown, svg = report(rows)
     meta = {"config": train.config_to_dict(config), "runs": runs, "total_seconds": time.perf_counter() - start}

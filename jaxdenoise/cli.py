@@ -17,6 +17,7 @@ network of Armando, Franco and Boyer (a learned normal filter, then Sun et al.'s
 examples:
   jaxdenoise denoise noisy.obj clean.ply            any format trimesh reads and writes
   jaxdenoise denoise scan.ply out.ply --weights my_model.msgpack --iterations 30
+  jaxdenoise denoise noisy.obj paper.ply --iterations 60 --refinement none     the paper's pipeline
   jaxdenoise demo                                    make a noisy shape, denoise it, report
 """
 
@@ -65,6 +66,12 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--rotations", type=int, default=None,
                         help="how many orientations --frame-averaging random uses (default: %d)" % _defaults().frame_rotations)
+    parser.add_argument(
+        "--refinement", choices=("bilateral", "none"), default=None,
+        help="after the vertex update, one round of bilateral normal filtering and another vertex update, "
+        "which smooths the roughness the network's normals leave and keeps creases (bilateral; not in the "
+        "paper), or nothing (none: the paper's pipeline) (default: %s)" % _defaults().refinement,
+    )
 
 
 def _defaults():
@@ -91,6 +98,8 @@ def _options(args):
         changes["frame_rotations"] = args.rotations
     if args.frame_averaging is not None:
         changes["frame_averaging"] = args.frame_averaging
+    if args.refinement is not None:
+        changes["refinement"] = args.refinement
     return DenoiseOptions(**changes)
 
 

@@ -1,7 +1,8 @@
 """From a ``trimesh.Trimesh`` to a denoised one: the whole pipeline of the paper in one place.
 
     load -> prepare (merge, normalise) -> facet graph -> coarsening hierarchy -> pad
-         -> jit U-Net (per patch on large meshes) -> vertex update -> caller's frame -> mesh
+         -> jit U-Net (per patch on large meshes) -> vertex update -> bilateral refinement
+         -> caller's frame -> mesh
 
 Numpy does everything whose sizes depend on the data; JAX sees padded, bucketed shapes only.
 """
@@ -19,7 +20,7 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from jaxdenoise import baselines, coarsening, facet_graph, frame, graph, mesh, patches, unet, vertex_update, weights
+from jaxdenoise import baselines, coarsening, facet_graph, frame, graph, mesh, patches, refinement, unet, vertex_update, weights
 
 
 # The vertex-update iterations of denoise. The paper runs 60, "chosen empirically" for its
@@ -66,6 +67,14 @@ class DenoiseOptions:
         axes, along which a CAD part's faces line up. Networks with per-face frames
         (``frame="local"``) have no frame to average over and run once.
       frame_rotations: how many orientations ``frame_averaging="random"`` averages over.
+      refinement: what follows the vertex update. ``"bilateral"`` (the default): one round of
+        bilateral normal filtering on the updated mesh, then the vertex update again
+        (:mod:`jaxdenoise.refinement`, parameters :data:`jaxdenoise.refinement.REFINEMENT`, chosen
+        on the training meshes). Not in the paper: it smooths the face-to-face roughness that
+        the network's separately predicted normals leave, and keeps creases. Over the 24
+        training meshes at n1-n3 it lowers the mean angular error of the bundled model from
+        5.31 to 5.07 degrees (``benchmarks/results/refinement_train.json``). ``"none"``: the
+        paper's pipeline.
     """
 
     iterations: int = DENOISE_ITERATIONS
@@ -76,8 +85,11 @@ class DenoiseOptions:
     seed: int = 0
     frame_averaging: str = "none"
     frame_rotations: int = 8
+    refinement: str = "bilateral"
 
     def __post_init__(self):
+        if self.refinement not in refinement.REFINEMENTS:
+            raise ValueError(f"refinement must be one of {refinement.REFINEMENTS}, got {self.refinement!r}")
         if self.frame_averaging not in FRAME_AVERAGING:
             raise ValueError(f"frame_averaging must be one of {FRAME_AVERAGING}, got {self.frame_averaging!r}")
         if isinstance(self.frame_rotations, bool) or not isinstance(self.frame_rotations, (int, np.integer)) \
@@ -320,7 +332,8 @@ def denoise(
       params: network parameters; by default the weights bundled with the package (see
         :mod:`jaxdenoise.weights`).
       config: the network's configuration; must match ``params`` (default ``UNetConfig()``).
-      options: iterations, patch size, graph kind and seed (:class:`DenoiseOptions`).
+      options: iterations, patch size, graph kind, seed, frame averaging and the refinement after
+        the vertex update (:class:`DenoiseOptions`).
 
     Returns:
       A new mesh with the caller's faces in the caller's order and the caller's vertex
@@ -341,4 +354,12 @@ def denoise(
         normals = predict_normals(prepared, params, config, options)
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
                                                  iterations=options.iterations)
+    vertices = refine(vertices, prepared.faces, options)
     return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces))
+
+
+def refine(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOptions) -> np.ndarray:
+    """The step after the vertex update that ``options.refinement`` names (prepared coordinates)."""
+    if options.refinement == "bilateral":
+        return refinement.refine(vertices, faces, **refinement.REFINEMENT)
+    return vertices

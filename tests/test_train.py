@@ -118,7 +118,8 @@ def test_experiment_runs_end_to_end_on_the_test_config(tmp_path):
         assert out["paths"][key].is_file()
     report = json.loads(out["paths"]["json"].read_text())
     methods = {r["method"] for r in report["rows"]}
-    assert {"noisy", "laplacian", "network (raw normals)", "network + vertex update"} <= methods
+    assert {"noisy", "laplacian", "network (raw normals)", "network + vertex update",
+            "network + vertex update + refinement"} <= methods
     assert set(report["summary"]["by_category"]) and set(report["summary"]["by_level"]) == {"n2"}
     assert (tmp_path / "checkpoint.msgpack").is_file() and (tmp_path / "model.msgpack").is_file()
     assert out["paths"]["plot"].read_text().startswith("<svg")

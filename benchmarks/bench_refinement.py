@@ -1,0 +1,112 @@
+"""Chooses the bilateral refinement after the vertex update (``DenoiseOptions.refinement``,
+:mod:`jaxdenoise.refinement`) on the training meshes, as the tuned baselines choose theirs.
+
+    python -m benchmarks.bench_refinement [--model PATH] [--split train|validation|fit] [--name NAME]
+
+Per training mesh and level (one fresh noise draw, the draws of ``bench_inference_options``, which
+no test-set benchmark uses): the network once, the vertex update at ``denoise``'s iterations, then
+every setting of the grid (the bilateral filter's spatial and range deviations and passes, and the
+iterations of the second vertex update) on that result, and ``none``. Rows: the mean angular
+error and the mean distance of the vertices to the clean surface (over its bounding-box
+diagonal), per case and setting, and their means over the cases. The setting with the lowest mean
+angular error is the one :data:`jaxdenoise.refinement.REFINEMENT` must hold (a test checks it).
+
+Writes ``benchmarks/results/refinement_train.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.bench_generalisation import split_names
+from benchmarks.bench_inference_options import SEED
+from benchmarks.bench_quality import LEVELS, model_and_about
+from benchmarks.common import meshes_or_say_why, result_name, write_results
+from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
+from jaxdenoise.datasets import CNRDataset, fresh_pairs
+
+GRID = dict(sigma_spatial=(1.0, 2.0), sigma_range=(0.3, 0.45, 0.6), normal_iterations=(1, 2),
+            vertex_iterations=(5, 15))
+
+
+def settings() -> list[dict | None]:
+    """``None`` (no refinement) then every combination of :data:`GRID`."""
+    keys = list(GRID)
+    return [None] + [dict(zip(keys, values)) for values in itertools.product(*(GRID[k] for k in keys))]
+
+
+def label(setting: dict | None) -> str:
+    if setting is None:
+        return "none"
+    return ", ".join(f"{k}={v}" for k, v in setting.items())
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
+    parser.add_argument("--split", choices=("train", "validation", "fit"), default="train",
+                        help="all the training meshes (default), the 3 held back for validation, or the others")
+    parser.add_argument("--name", type=result_name, default="refinement_train")
+    args = parser.parse_args(argv)
+    root = meshes_or_say_why()
+    if root is None:
+        return 0
+    pipeline.enable_compilation_cache()
+    params, config, about = model_and_about(args.model)
+    if config.multi_scale:
+        parser.error("a multi-scale network: this benchmark runs the single-scale update of denoise's default")
+    splits = split_names(root, 3, 0)
+    names = sorted(splits["fit"] + splits["validation"]) if args.split == "train" else splits[args.split]
+    dataset = CNRDataset(root / "synthetic", "train")
+    options = pipeline.DenoiseOptions(refinement="none")
+    grid = settings()
+    rows = []
+    sums = np.zeros((len(grid), 2))
+    for name in names:
+        original = dataset.load_original(name)
+        index, diagonal = metrics.SurfaceIndex(original), metrics.bounding_box_diagonal(original)
+        for level in LEVELS:
+            noisy = fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
+            prepared = mesh.prepare(noisy)
+            normals = pipeline.predict_normals(prepared, params, config, options)
+            updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
+                                                    iterations=options.iterations)
+            g = facet_graph.facet_graph(prepared.faces, kind="extended")
+            common = {"mesh": name, "faces": len(original.faces), "level": level, **about}
+            line = []
+            for k, setting in enumerate(grid):
+                vertices = updated if setting is None else refinement.refine(updated, prepared.faces, graph=g, **setting)
+                result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
+                angle = metrics.mean_angular_error(result, original)
+                distance = float(index.query(np.asarray(result.vertices))[0].mean() / diagonal)
+                sums[k] += (angle, distance)
+                tag = {"refinement": label(setting), **(setting or {})}
+                rows += [{"metric": "angular_error", "value": angle, "unit": "deg", **tag, **common},
+                         {"metric": "vertex_distance", "value": distance, "unit": "bbox_diagonal", **tag, **common}]
+                line.append(angle)
+            best = int(np.argmin(line))
+            print(f"{name:14s} {level}  none {line[0]:5.2f}  best {line[best]:5.2f} ({label(grid[best])})", flush=True)
+    cases = len(names) * len(LEVELS)
+    for k, setting in enumerate(grid):
+        angle, distance = sums[k] / cases
+        tag = {"refinement": label(setting), **(setting or {}), "mesh": args.split, "faces": None, "level": "all",
+               "cases": cases, **about}
+        rows += [{"metric": "angular_error_mean", "value": float(angle), "unit": "deg", **tag},
+                 {"metric": "vertex_distance_mean", "value": float(distance), "unit": "bbox_diagonal", **tag}]
+    order = np.argsort(sums[:, 0])
+    print(f"mean over the {cases} {args.split} cases (angular error deg, vertex distance 1e-3 of the diagonal):")
+    for k in order[:8]:
+        print(f"  {sums[k, 0] / cases:6.3f}  {sums[k, 1] / cases * 1e3:6.3f}  {label(grid[k])}")
+    print(f"  {sums[0, 0] / cases:6.3f}  {sums[0, 1] / cases * 1e3:6.3f}  none")
+    path = write_results(args.name, rows, {"grid": GRID, "split": args.split, "meshes": names,
+                                           "vertex_iterations_before": options.iterations})
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,113 @@
+"""The bilateral refinement after the vertex update (``jaxdenoise.refinement``,
+``DenoiseOptions.refinement``): fixed points, creases kept, noise lowered, bad parameters refused,
+and the default tied to the committed benchmark that chose it."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from jaxdenoise import mesh, pipeline, refinement, unet
+
+
+def grid(n: int = 16, height=lambda x, y: 0.0 * x):
+    """A triangulated square grid over [-1, 1] x [0, 1] with z = height(x, y); ``n`` is even, so
+    x = 0 is a column of vertices."""
+    xs, ys = np.meshgrid(np.linspace(-1.0, 1.0, n + 1), np.linspace(0.0, 1.0, n // 2 + 1), indexing="ij")
+    vertices = np.stack([xs.ravel(), ys.ravel(), height(xs, ys).ravel()], axis=1)
+    index = np.arange(vertices.shape[0]).reshape(xs.shape)
+    a, b, c, d = index[:-1, :-1].ravel(), index[1:, :-1].ravel(), index[1:, 1:].ravel(), index[:-1, 1:].ravel()
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    return vertices, faces
+
+
+def normals_of(vertices, faces):
+    return mesh.face_normals_and_areas(vertices, faces)[0]
+
+
+def angles(a, b):
+    return np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", a, b), -1.0, 1.0)))
+
+
+def test_a_flat_plane_is_a_fixed_point():
+    vertices, faces = grid()
+    out = refinement.refine(vertices, faces)
+    np.testing.assert_allclose(out, vertices, atol=1e-6)
+
+
+def test_a_clean_right_angle_crease_stays_sharp_where_a_plain_mean_would_round_it():
+    # z = |x|: two planes at 90 degrees meeting along x = 0.
+    vertices, faces = grid(height=lambda x, y: np.abs(x))
+    truth = normals_of(vertices, faces)
+    kept = angles(normals_of(refinement.refine(vertices, faces), faces), truth)
+    # The range weight across the crease is exp(-2 / (2 sigma_range^2)), 0.007 at 0.45.
+    assert kept.max() < 1.0
+    # The same filter without a range weight to speak of (a spatial mean) rounds the crease.
+    rounded = angles(normals_of(refinement.refine(vertices, faces, sigma_range=100.0), faces), truth)
+    assert rounded.max() > 5.0
+
+
+def test_refinement_lowers_the_error_of_a_rough_plane_and_leaves_its_input_alone():
+    vertices, faces = grid(n=24)
+    rng = np.random.default_rng(0)
+    rough = vertices + np.c_[np.zeros((len(vertices), 2)), rng.normal(0.0, 0.01, len(vertices))]
+    before = rough.copy()
+    out = refinement.refine(rough, faces)
+    np.testing.assert_array_equal(rough, before)
+    up = np.tile([0.0, 0.0, 1.0], (len(faces), 1))
+    assert angles(normals_of(out, faces), up).mean() < 0.6 * angles(normals_of(rough, faces), up).mean()
+
+
+@pytest.mark.parametrize("change, message", [
+    (dict(sigma_range=0.0), "sigma_range must be a positive number, got 0.0"),
+    (dict(sigma_spatial=float("nan")), "sigma_spatial must be a positive number, got nan"),
+    (dict(normal_iterations=-1), "normal_iterations must be a whole number >= 0, got -1"),
+    (dict(vertex_iterations=2.5), "vertex_iterations must be a whole number >= 0, got 2.5"),
+])
+def test_bad_parameters_are_refused_by_name(change, message):
+    vertices, faces = grid()
+    with pytest.raises(ValueError, match=message):
+        refinement.refine(vertices, faces, **change)
+
+
+def test_denoise_refines_by_default_and_none_is_the_plain_vertex_update():
+    import jax
+
+    vertices, faces = grid(n=12, height=lambda x, y: 0.3 * np.abs(x))
+    rng = np.random.default_rng(1)
+    noisy = trimesh.Trimesh(vertices + rng.normal(0.0, 0.01, vertices.shape), faces, process=False)
+    config = unet.UNetConfig()
+    params = unet.init_params(jax.random.key(0), config)
+    plain = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="none"))
+    refined = pipeline.denoise(noisy, params, config)
+    prepared = mesh.prepare(noisy)
+    options = pipeline.DenoiseOptions(refinement="none")
+    normals = pipeline.predict_normals(prepared, params, config, options)
+    from jaxdenoise import vertex_update
+
+    updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
+    np.testing.assert_allclose(plain.vertices, prepared.to_trimesh(updated, faces).vertices, atol=1e-6)
+    expected = prepared.to_trimesh(refinement.refine(updated, prepared.faces), faces)
+    np.testing.assert_allclose(refined.vertices, expected.vertices, atol=1e-6)
+    assert np.abs(refined.vertices - plain.vertices).max() > 1e-4
+
+
+def test_an_unknown_refinement_is_refused():
+    with pytest.raises(ValueError, match="refinement must be one of .* got 'median'"):
+        pipeline.DenoiseOptions(refinement="median")
+
+
+def test_the_default_refinement_is_the_setting_measured_best_on_the_training_meshes():
+    # REFINEMENT is a measured choice: re-running the benchmark with other weights and getting
+    # another setting must not leave the default behind.
+    results = Path(__file__).parent.parent / "benchmarks" / "results" / "refinement_train.json"
+    if not results.is_file():
+        pytest.skip("benchmarks/results/refinement_train.json is not in this checkout")
+    rows = [r for r in json.loads(results.read_text())["rows"] if r["metric"] == "angular_error_mean"]
+    best = min(rows, key=lambda r: r["value"])
+    assert {k: best.get(k) for k in refinement.REFINEMENT} == refinement.REFINEMENT
+    none = next(r for r in rows if r["refinement"] == "none")
+    assert best["value"] < none["value"]
+    assert pipeline.DenoiseOptions().refinement == "bilateral"
