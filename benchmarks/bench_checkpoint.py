@@ -56,7 +56,9 @@ def main(argv=None) -> int:
         prepared = mesh.prepare(noisy)
         raw = pipeline.predict_normals(prepared, params, config)
         truth = mesh.face_normals_and_areas(np.asarray(clean.vertices), np.asarray(clean.faces))[0]
-        denoised = pipeline.denoise(noisy, params, config)
+        # The docstring's 60 iterations and no refinement: the setting checkpoint.json was measured
+        # with, whatever denoise's defaults have become since.
+        denoised = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(iterations=60, refinement="none"))
         common = {"mesh": clean_name, "faces": len(noisy.faces), "noisy_file": noisy_name, "step": step,
                   "checkpoint": str(args.checkpoint)}
         rows.append({"metric": "angular_error_noisy", "value": metrics.mean_angular_error(noisy, clean), "unit": "deg", **common})

@@ -20,6 +20,7 @@ CORE = [
     ("forward_first_call", "network forward pass, first call (compile + run)", None),
     ("vertex_update", "60 vertex-update iterations, warm", {"carter100K": 0.5}),
     ("vertex_update_first_call", "60 vertex-update iterations, first call", None),
+    ("refinement", "the refinement after the vertex update (one bilateral pass, 15 iterations), warm", None),
     ("denoise_warm", "whole `denoise`, warm", None),
     ("denoise_cold_process", "whole `denoise`, first call in a fresh process (compiles)", None),
     ("denoise_peak_rss", "peak resident memory of a process running `denoise` twice", {"iron": 4.0}),
