@@ -156,7 +156,8 @@ def test_multiscale_denoise_is_eq_9_10_on_the_networks_levels():
 
     noisy = _noisy_ellipsoid()
     params = unet.init_params(jax.random.key(1), MULTI)
-    options = pipeline.DenoiseOptions(multiscale_iterations=(5, 3, 2))
+    # Eq. 9-10 alone: without the refinement that denoise runs after any vertex update by default.
+    options = pipeline.DenoiseOptions(multiscale_iterations=(5, 3, 2), refinement="none")
     result = pipeline.denoise(noisy, params, MULTI, options)
     # The same thing by hand: the network's three outputs, its clusters, Morton rows throughout.
     prepared = mesh.prepare(noisy)
