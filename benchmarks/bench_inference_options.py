@@ -47,6 +47,22 @@ SEED = 5000  # noise seeds 5000 + level index: draws no other benchmark uses
 TIMING_RUNS = 3
 
 
+def model_and_training_meshes(model: Path | None, split: str):
+    """``(params, config, about, root, names)`` for a benchmark that chooses an option of
+    ``denoise`` on the training meshes: the model (:func:`model_and_about`; the bundled one for
+    None), the reference meshes' folder, and the names of the ``split``: ``"validation"``, the 3
+    meshes the bundled lineage held back (``bench_generalisation``'s seeded draw), ``"fit"``, the
+    others, or ``"train"``, all of them. None, after saying why, where the meshes are absent."""
+    root = meshes_or_say_why()
+    if root is None:
+        return None
+    pipeline.enable_compilation_cache()
+    params, config, about = model_and_about(model)
+    splits = split_names(root, 3, 0)
+    names = sorted(splits["fit"] + splits["validation"]) if split == "train" else splits[split]
+    return params, config, about, root, names
+
+
 def whole_numbers(text: str) -> list[int]:
     """``"1,2,4"`` -> ``[1, 2, 4]``; every number at least 1."""
     try:
@@ -123,13 +139,10 @@ def main(argv=None) -> int:
                              "better than new meshes get; or all the training meshes (both)")
     parser.add_argument("--name", type=result_name, default="inference_options")
     args = parser.parse_args(argv)
-    root = meshes_or_say_why()
-    if root is None:
+    found = model_and_training_meshes(args.model, args.split)
+    if found is None:
         return 0
-    pipeline.enable_compilation_cache()
-    params, config, about = model_and_about(args.model)
-    splits = split_names(root, 3, 0)
-    names = sorted(splits["fit"] + splits["validation"]) if args.split == "train" else splits[args.split]
+    params, config, about, root, names = found
     dataset = CNRDataset(root / "synthetic", "train")
     rows = []
     raw_sums = {a: 0.0 for a in args.averaging}

@@ -22,10 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_generalisation import split_names
-from benchmarks.bench_inference_options import SEED
-from benchmarks.bench_quality import LEVELS, model_and_about
-from benchmarks.common import meshes_or_say_why, result_name, write_results
+from benchmarks.bench_inference_options import SEED, model_and_training_meshes
+from benchmarks.bench_quality import LEVELS
+from benchmarks.common import result_name, write_results
 from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 
@@ -52,15 +51,12 @@ def main(argv=None) -> int:
                         help="all the training meshes (default), the 3 held back for validation, or the others")
     parser.add_argument("--name", type=result_name, default="refinement_train")
     args = parser.parse_args(argv)
-    root = meshes_or_say_why()
-    if root is None:
+    found = model_and_training_meshes(args.model, args.split)
+    if found is None:
         return 0
-    pipeline.enable_compilation_cache()
-    params, config, about = model_and_about(args.model)
+    params, config, about, root, names = found
     if config.multi_scale:
         parser.error("a multi-scale network: this benchmark runs the single-scale update of denoise's default")
-    splits = split_names(root, 3, 0)
-    names = sorted(splits["fit"] + splits["validation"]) if args.split == "train" else splits[args.split]
     dataset = CNRDataset(root / "synthetic", "train")
     options = pipeline.DenoiseOptions(refinement="none")
     grid = settings()

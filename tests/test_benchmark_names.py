@@ -2,10 +2,12 @@
 
 import pytest
 
-from benchmarks import bench_clean_input, bench_generalisation, bench_inference_options, bench_multiscale_pooled
+from benchmarks import (bench_clean_input, bench_generalisation, bench_inference_options, bench_multiscale_pooled,
+                        bench_refinement)
+from jaxdenoise import refinement
 
 
-@pytest.mark.parametrize("bench", [bench_clean_input, bench_generalisation, bench_inference_options])
+@pytest.mark.parametrize("bench", [bench_clean_input, bench_generalisation, bench_inference_options, bench_refinement])
 @pytest.mark.parametrize("name", ["../outside", "", "sub/dir", "two words"])
 def test_a_results_name_with_a_folder_or_nothing_in_it_is_refused(bench, name, capsys):
     with pytest.raises(SystemExit) as stop:
@@ -56,18 +58,27 @@ def test_multiscale_options_that_name_two_sets_of_cases_are_refused(argv, said, 
     assert said in capsys.readouterr().err
 
 
-def test_quality_refuses_a_multi_scale_model_it_would_score_with_the_single_scale_update(tmp_path, capsys):
+@pytest.mark.parametrize("bench", ["bench_quality", "bench_refinement"])
+def test_a_multi_scale_model_is_refused_where_the_single_scale_update_would_score_it(bench, tmp_path, capsys):
+    import importlib
+
     import jax
 
-    from benchmarks import bench_quality
     from benchmarks.common import meshes_dir
     from jaxdenoise import unet, weights
 
     if meshes_dir() is None:
-        pytest.skip("reference meshes not found: bench_quality stops before loading the model")
+        pytest.skip("reference meshes not found: the benchmark stops before loading the model")
     network = unet.UNetConfig(widths=(4, 4, 4), head_width=8, multi_scale=True)
     path = weights.save_model(tmp_path / "multi.msgpack", unet.init_params(jax.random.key(0), network), network)
     with pytest.raises(SystemExit) as stop:
-        bench_quality.main(["--model", str(path), "--name", "quality_test_refused"])
+        importlib.import_module(f"benchmarks.{bench}").main(["--model", str(path), "--name", "test_refused"])
     assert stop.value.code == 2
     assert "multi-scale network" in capsys.readouterr().err
+
+
+def test_the_refinement_grid_holds_the_default_and_none_first():
+    grid = bench_refinement.settings()
+    assert grid[0] is None and bench_refinement.label(None) == "none"
+    assert refinement.REFINEMENT in grid
+    assert len(grid) == 1 + len({bench_refinement.label(g) for g in grid[1:]})
