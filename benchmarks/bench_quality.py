@@ -147,7 +147,7 @@ def main(argv=None) -> int:
         prepared = mesh.prepare(noisy)
         raw = pipeline.predict_normals(prepared, params, config, options)
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, raw, iterations=options.iterations)
-        vertices = pipeline.refine(vertices, prepared.faces, options)
+        vertices = pipeline.refine_result(vertices, prepared.faces, options)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
         seconds = time.perf_counter() - start
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]

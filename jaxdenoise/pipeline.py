@@ -354,11 +354,11 @@ def denoise(
         normals = predict_normals(prepared, params, config, options)
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
                                                  iterations=options.iterations)
-    vertices = refine(vertices, prepared.faces, options)
+    vertices = refine_result(vertices, prepared.faces, options)
     return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces))
 
 
-def refine(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOptions) -> np.ndarray:
+def refine_result(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOptions) -> np.ndarray:
     """The step after the vertex update that ``options.refinement`` names (prepared coordinates)."""
     if options.refinement == "bilateral":
         return refinement.refine(vertices, faces, **refinement.REFINEMENT)
