@@ -1,6 +1,6 @@
 """The paper's figure 12 for our CPU-sized unregistered runs, all in one table and one plot.
 
-    python -m benchmarks.bench_unregistered_figure12
+    python -m benchmarks.bench_unregistered_figure12 [--refinement none|bilateral] [--name NAME]
 
 ``python -m experiments.unregistered`` writes one report per run, and the later runs trained only
 the multi-scale variant (restarting from the committed standard model), so no single report
@@ -15,9 +15,12 @@ with:
   iterations from coarsest to finest, with direct (the paper's) or residual coarse heads.
 
 Each model's rows should equal those in its run's ``results.json``: the rows
-``max_relative_difference_to_run`` say how closely the committed files reproduce them. Writes ``benchmarks/results/unregistered_figure12.json`` (rows
-per case, then means), ``.md`` (tables) and ``.svg`` (vertex distance and angular error by
-noise level).
+``max_relative_difference_to_run`` say how closely the committed files reproduce them.
+``--refinement bilateral`` follows every update with the refinement that ``denoise`` runs by
+default (:mod:`jaxdenoise.refinement`, chosen with the bundled single-scale model), to measure
+what it does to these models; the runs did not use it, so there are no rows to reproduce then.
+Writes ``benchmarks/results/NAME.json`` (default ``unregistered_figure12``: rows per case, then
+means), ``.md`` (tables) and ``.svg`` (vertex distance and angular error by noise level).
 """
 
 from __future__ import annotations
@@ -26,10 +29,10 @@ import argparse
 import json
 import sys
 
-from benchmarks.common import REPO, RESULTS, write_results
+from benchmarks.common import REPO, RESULTS, result_name, write_results
 from experiments import evaluation, synthetic, unregistered
 from experiments.configs import get_config
-from jaxdenoise import pipeline, train, weights
+from jaxdenoise import pipeline, refinement, train, weights
 
 MODELS = REPO / "experiments" / "checkpoints" / "unregistered_he"
 # label -> (model file, multi-scale schedule or None for the single-scale update, the run that trained it)
@@ -73,13 +76,17 @@ def differences_to_runs(evaluated: list[dict]) -> dict[str, float]:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.parse_args(argv)
+    parser.add_argument("--refinement", choices=refinement.REFINEMENTS, default="none",
+                        help="the step after each update (default: none, as the runs scored; bilateral: "
+                             "denoise's default)")
+    parser.add_argument("--name", type=result_name, default="unregistered_figure12")
+    args = parser.parse_args(argv)
     pipeline.enable_compilation_cache()
     config = get_config("unregistered_he")
     _, test = synthetic.load_data(config)
     cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
     options = pipeline.DenoiseOptions(iterations=config.vertex_iterations, patch_faces=config.inference_patch_faces,
-                                      refinement="none")  # as experiments.unregistered scores
+                                      refinement=args.refinement)  # none: as experiments.unregistered scores
     evaluated = unregistered.evaluate(cases, models(), options)
     summaries, markdown, svg = unregistered.report(evaluated)
 
@@ -94,13 +101,13 @@ def main(argv=None) -> int:
             rows.append({"metric": metric + "_mean", "value": value, "unit": unit, "mesh": "all", "faces": None,
                          "level": "all", "method": method, "cases": len(cases)})
             print(f"mean {metric:16s} {method:44s} {value * (1e3 if metric == 'vertex_distance' else 1):.3f}")
-    for label, difference in differences_to_runs(evaluated).items():
+    for label, difference in (differences_to_runs(evaluated) if args.refinement == "none" else {}).items():
         rows.append({"metric": "max_relative_difference_to_run", "value": difference, "unit": "fraction",
                      "mesh": "all", "faces": None, "method": label, "run": VARIANTS[label][2]})
         print(f"{label:44s} largest relative difference to {VARIANTS[label][2]}/results.json: {difference:.1e}")
-    print(f"wrote {write_results('unregistered_figure12', rows)}")
-    (RESULTS / "unregistered_figure12.md").write_text(markdown)
-    (RESULTS / "unregistered_figure12.svg").write_text(svg)
+    print(f"wrote {write_results(args.name, rows, {'refinement': args.refinement})}")
+    (RESULTS / f"{args.name}.md").write_text(markdown)
+    (RESULTS / f"{args.name}.svg").write_text(svg)
     return 0
 
 

@@ -73,8 +73,10 @@ class DenoiseOptions:
         on the training meshes). Not in the paper: it smooths the face-to-face roughness that
         the network's separately predicted normals leave, and keeps creases. Over the 24
         training meshes at n1-n3 it lowers the mean angular error of the bundled model from
-        5.31 to 5.07 degrees (``benchmarks/results/refinement_train.json``). ``"none"``: the
-        paper's pipeline.
+        5.31 to 5.07 degrees (``benchmarks/results/refinement_train.json``). It runs after the
+        multi-scale update too: on the unregistered runs' test cases it lowers every model's
+        angular error, multi-scale ones included, at nearly the same vertex distance
+        (``unregistered_figure12_refined.json``). ``"none"``: the paper's pipeline.
     """
 
     iterations: int = DENOISE_ITERATIONS
