@@ -88,7 +88,9 @@ def options_for(setting: str, iterations: int | None = None) -> pipeline.Denoise
     """``DenoiseOptions`` for an averaging setting name (``iterations``: denoise's default if None),
     without the refinement after the vertex update."""
     # The paper's pipeline: the refinement after the vertex update is chosen by bench_refinement.
-    changes = {"refinement": "none"} if iterations is None else {"iterations": iterations, "refinement": "none"}
+    changes = {"refinement": "none"}
+    if iterations is not None:
+        changes["iterations"] = iterations
     if setting.startswith("random"):
         return pipeline.DenoiseOptions(frame_averaging="random", frame_rotations=int(setting[len("random"):]), **changes)
     return pipeline.DenoiseOptions(frame_averaging=setting, **changes)

@@ -128,10 +128,10 @@ def _length_sentence(stages: list) -> str:
     return out + " (`benchmarks/results/learning_curve.json`)."
 
 
-def _baseline_ratios(scored: dict | None, model_sha: str) -> str:
-    """``" (its mean is 1.09 / 0.99 / 0.97 times bilateral's at n1 / n2 / n3)"`` from the bar rows
-    of ``quality.json``, only where that file scored these very weights."""
-    if scored is None or scored.get("sha256") != model_sha:
+def _baseline_ratios(scored: dict | None) -> str:
+    """``" (its mean is 1.09 / 0.99 / 0.97 times that baseline's at n1 / n2 / n3)"`` from the bar
+    rows of ``quality.json`` (None where it did not score these weights: nothing)."""
+    if scored is None:
         return ""
     ratios = {r["level"]: r["ratio"] for r in scored["rows"] if r["metric"] == "bar_fresh_vs_best_baseline"}
     if not ratios:
@@ -190,7 +190,9 @@ def card() -> str:
         "## Test-set numbers", "",
     ]
     scored = json.loads(QUALITY.read_text()) if QUALITY.is_file() else None
-    if scored is None or scored.get("sha256") != model_sha:
+    if scored is not None and scored.get("sha256") != model_sha:
+        scored = None  # another model's numbers: never quoted for these weights
+    if scored is None:
         lines.append("Not yet measured for these weights: run `python -m benchmarks.bench_quality`, then "
                      "`python -m experiments.ship --card`.")
     else:
@@ -202,7 +204,7 @@ def card() -> str:
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
     lines += ["", "## Limits", "", "- It does not reach the paper's numbers, nor 0.85 times the error of tuned "
-              "bilateral normal filtering, the best classic baseline" + _baseline_ratios(scored, model_sha)
+              "bilateral normal filtering, the best classic baseline" + _baseline_ratios(scored)
               + ". It leaves more faces off by over 10 degrees than bilateral filtering (`quality.md`): its "
               "normals round sharp edges." + _crease_sentence(model_sha),
               "- " + _length_sentence(stages),

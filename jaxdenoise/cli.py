@@ -67,11 +67,17 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--rotations", type=int, default=None,
                         help="how many orientations --frame-averaging random uses (default: %d)" % _defaults().frame_rotations)
     parser.add_argument(
-        "--refinement", choices=("bilateral", "none"), default=None,
+        "--refinement", choices=_refinements(), default=None,
         help="after the vertex update, one round of bilateral normal filtering and another vertex update, "
         "which smooths the roughness the network's normals leave and keeps creases (bilateral; not in the "
         "paper), or nothing (none: the paper's pipeline) (default: %s)" % _defaults().refinement,
     )
+
+
+def _refinements():
+    from jaxdenoise.refinement import REFINEMENTS
+
+    return REFINEMENTS
 
 
 def _defaults():

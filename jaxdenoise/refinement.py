@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxdenoise import baselines, vertex_update
+from jaxdenoise import baselines, mesh, vertex_update
 
 # sigma_spatial: x the mean distance between adjacent barycentres; sigma_range: on |n_i - n_j|;
 # vertex_iterations: of the second vertex update. Measured best on the training meshes
@@ -36,7 +36,8 @@ def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFIN
 
     Args:
       vertices, faces: the mesh after the vertex update (any scale: the spatial Gaussian is
-        relative to the mesh's own spacing).
+        relative to the mesh's own spacing); faces indexing missing vertices and used vertices
+        with non-finite coordinates are refused (:func:`jaxdenoise.mesh.validate`).
       sigma_spatial, sigma_range, normal_iterations: the bilateral filter's
         (:func:`jaxdenoise.baselines.bilateral_normals`).
       vertex_iterations: iterations of the vertex update towards the filtered normals.
@@ -49,5 +50,7 @@ def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFIN
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
             raise ValueError(f"refinement {name} must be a whole number >= 0, got {value!r}")
     vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces)
+    mesh.validate(vertices, faces)
     normals = baselines.bilateral_normals(vertices, faces, sigma_spatial, sigma_range, normal_iterations, graph=graph)
     return vertex_update.update_vertices(vertices, faces, normals, iterations=int(vertex_iterations))

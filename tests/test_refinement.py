@@ -72,6 +72,18 @@ def test_bad_parameters_are_refused_by_name(change, message):
         refinement.refine(vertices, faces, **change)
 
 
+def test_a_broken_mesh_is_refused_with_the_count():
+    from jaxdenoise.mesh import MeshError
+
+    vertices, faces = grid()
+    with pytest.raises(MeshError, match=f"1 of {len(faces)} faces index missing vertices"):
+        refinement.refine(vertices, np.vstack([faces, [0, 1, len(vertices)]])[1:])
+    broken = vertices.copy()
+    broken[3] = np.nan
+    with pytest.raises(MeshError, match="1 of .* vertices used by faces have non-finite coordinates"):
+        refinement.refine(broken, faces)
+
+
 def test_denoise_refines_by_default_and_none_is_the_plain_vertex_update():
     import jax
 
