@@ -11,6 +11,13 @@ error and the mean distance of the vertices to the clean surface (over its bound
 diagonal), per case and setting, and their means over the cases. The setting with the lowest mean
 angular error is the one :data:`jaxdenoise.refinement.REFINEMENT` must hold (a test checks it).
 
+The adaptive refinement: each case's flat share (:func:`jaxdenoise.refinement.flat_share` of the
+mesh after the vertex update), then the threshold and the two settings (one above it, one at or
+below) with the lowest mean angular error over the cases, the one
+:data:`jaxdenoise.refinement.ADAPTIVE` must hold (a test checks it). How well either choice carries
+to meshes it was not chosen on: leave one mesh out (its three levels), choose on the other 23,
+score the one left out, over all 24 (rows ``*_left_out``).
+
 Writes ``benchmarks/results/refinement_train.json``.
 """
 
@@ -28,7 +35,7 @@ from benchmarks.common import result_name, write_results
 from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 
-GRID = dict(sigma_spatial=(1.0, 2.0), sigma_range=(0.3, 0.45, 0.6), normal_iterations=(1, 2),
+GRID = dict(sigma_spatial=(1.0, 2.0), sigma_range=(0.3, 0.45, 0.6), normal_iterations=(1, 2, 3),
             vertex_iterations=(5, 15))
 
 
@@ -42,6 +49,45 @@ def label(setting: dict | None) -> str:
     if setting is None:
         return "none"
     return ", ".join(f"{k}={v}" for k, v in setting.items())
+
+
+def best_single(errors: np.ndarray) -> int:
+    """The column of ``errors`` ``[case, setting]`` with the lowest mean."""
+    return int(np.argmin(errors.sum(axis=0)))
+
+
+def best_adaptive(errors: np.ndarray, shares: np.ndarray) -> tuple[float, int, int]:
+    """``(threshold, flat, general)``: the rule "setting ``flat`` where a case's share is above the
+    threshold, ``general`` elsewhere" with the lowest mean of ``errors`` ``[case, setting]``. The
+    thresholds tried lie halfway between neighbouring shares (below the lowest: one setting for
+    all); for each, the best setting on either side is chosen separately, so the search is exact."""
+    values = np.unique(shares)
+    thresholds = np.concatenate([[values[0] - 1.0], (values[1:] + values[:-1]) / 2])
+    best = None
+    for threshold in thresholds:
+        above = shares > threshold
+        flat_sums, general_sums = errors[above].sum(axis=0), errors[~above].sum(axis=0)
+        flat, general = int(np.argmin(flat_sums)), int(np.argmin(general_sums))
+        total = flat_sums[flat] + general_sums[general]
+        if best is None or total < best[0] - 1e-12:
+            best = (total, float(threshold), flat, general)
+    return best[1:]
+
+
+def adaptive_errors(errors: np.ndarray, shares: np.ndarray, threshold: float, flat: int, general: int) -> np.ndarray:
+    """Each case's error under the adaptive rule."""
+    return np.where(shares > threshold, errors[:, flat], errors[:, general])
+
+
+def left_out_means(errors: np.ndarray, shares: np.ndarray, groups: np.ndarray) -> tuple[float, float]:
+    """Mean error over all cases of the single best setting and of the adaptive rule, each chosen
+    without the group (mesh) of the case it scores: leave-one-group-out."""
+    single, adaptive = np.zeros(len(errors)), np.zeros(len(errors))
+    for group in np.unique(groups):
+        out = groups == group
+        single[out] = errors[out, best_single(errors[~out])]
+        adaptive[out] = adaptive_errors(errors[out], shares[out], *best_adaptive(errors[~out], shares[~out]))
+    return float(single.mean()), float(adaptive.mean())
 
 
 def main(argv=None) -> int:
@@ -62,6 +108,7 @@ def main(argv=None) -> int:
     grid = settings()
     rows = []
     sums = np.zeros((len(grid), 2))
+    errors, shares, groups = [], [], []
     for name in names:
         original = dataset.load_original(name)
         index, diagonal = metrics.SurfaceIndex(original), metrics.bounding_box_diagonal(original)
@@ -73,6 +120,8 @@ def main(argv=None) -> int:
                                                     iterations=options.iterations)
             g = facet_graph.facet_graph(prepared.faces, kind="extended")
             common = {"mesh": name, "faces": len(original.faces), "level": level, **about}
+            share = refinement.flat_share(updated, prepared.faces)
+            rows.append({"metric": "flat_share", "value": share, "unit": "fraction", **common})
             line = []
             for k, setting in enumerate(grid):
                 vertices = updated if setting is None else refinement.refine(updated, prepared.faces, graph=g, **setting)
@@ -85,7 +134,9 @@ def main(argv=None) -> int:
                          {"metric": "vertex_distance", "value": distance, "unit": "bbox_diagonal", **tag, **common}]
                 line.append(angle)
             best = int(np.argmin(line))
-            print(f"{name:14s} {level}  none {line[0]:5.2f}  best {line[best]:5.2f} ({label(grid[best])})", flush=True)
+            errors.append(line), shares.append(share), groups.append(name)
+            print(f"{name:14s} {level}  flat {share:4.2f}  none {line[0]:5.2f}  best {line[best]:5.2f} "
+                  f"({label(grid[best])})", flush=True)
     cases = len(names) * len(LEVELS)
     for k, setting in enumerate(grid):
         angle, distance = sums[k] / cases
@@ -93,6 +144,19 @@ def main(argv=None) -> int:
                "cases": cases, **about}
         rows += [{"metric": "angular_error_mean", "value": float(angle), "unit": "deg", **tag},
                  {"metric": "vertex_distance_mean", "value": float(distance), "unit": "bbox_diagonal", **tag}]
+    errors, shares, groups = np.array(errors), np.array(shares), np.array(groups)
+    threshold, flat, general = best_adaptive(errors, shares)
+    adaptive = adaptive_errors(errors, shares, threshold, flat, general)
+    single_out, adaptive_out = left_out_means(errors, shares, groups)
+    summary = {"mesh": args.split, "faces": None, "level": "all", "cases": cases, **about}
+    rows += [{"metric": "adaptive_angular_error_mean", "value": float(adaptive.mean()), "unit": "deg",
+              "threshold": threshold, "flat": grid[flat], "general": grid[general],
+              "flat_cases": int((shares > threshold).sum()), **summary},
+             {"metric": "single_angular_error_mean_left_out", "value": single_out, "unit": "deg", **summary},
+             {"metric": "adaptive_angular_error_mean_left_out", "value": adaptive_out, "unit": "deg", **summary}]
+    print(f"adaptive: flat share > {threshold:.3f} ({int((shares > threshold).sum())} cases): {label(grid[flat])}; "
+          f"else {label(grid[general])}: {adaptive.mean():.3f}")
+    print(f"leave one mesh out: best single setting {single_out:.3f}, adaptive {adaptive_out:.3f}")
     order = np.argsort(sums[:, 0])
     print(f"mean over the {cases} {args.split} cases (angular error deg, vertex distance 1e-3 of the diagonal):")
     for k in order[:8]:

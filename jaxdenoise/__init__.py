@@ -4,17 +4,17 @@ A reimplementation of Armando, Franco and Boyer, "Mesh Denoising with Facet Grap
 The flow, each step a module of its own::
 
     mesh.prepare -> facet_graph -> coarsening (Graclus) -> graph (padding) -> unet (FeaSt)
-         -> vertex_update (Sun et al.) -> refinement (bilateral; not in the paper)
+         -> vertex_update (Sun et al.) -> refinement (bilateral, adaptive; not in the paper)
          -> back to the caller's frame
 
 :func:`denoise` runs all of it; :func:`predict_normals` and :func:`update_vertices` are its two
-halves, :func:`refine` the step after them.
+halves, :func:`refine_adaptive` (the default) and :func:`refine` the step after them.
 """
 
 from jaxdenoise import baselines, datasets, metrics, procedural, weights
 from jaxdenoise.io import load_mesh, save_mesh
 from jaxdenoise.noise import LEVELS, add_noise
-from jaxdenoise.refinement import refine
+from jaxdenoise.refinement import refine, refine_adaptive
 from jaxdenoise.pipeline import DenoiseOptions, denoise, enable_compilation_cache, predict_normals
 from jaxdenoise.mesh import MeshError, PreparedMesh, prepare
 from jaxdenoise.unet import UNetConfig, init_params
@@ -41,6 +41,7 @@ __all__ = [
     "multiscale_update",
     "predict_normals",
     "refine",
+    "refine_adaptive",
     "prepare",
     "update_vertices",
     "weights",

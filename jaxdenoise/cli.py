@@ -68,9 +68,10 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
                         help="how many orientations --frame-averaging random uses (default: %d)" % _defaults().frame_rotations)
     parser.add_argument(
         "--refinement", choices=_refinements(), default=None,
-        help="after the vertex update, one round of bilateral normal filtering and another vertex update, "
-        "which smooths the roughness the network's normals leave and keeps creases (bilateral; not in the "
-        "paper), or nothing (none: the paper's pipeline) (default: %s)" % _defaults().refinement,
+        help="after the vertex update, bilateral normal filtering and another vertex update, which smooths "
+        "the roughness the network's normals leave and keeps creases (not in the paper): at one setting "
+        "for every mesh (bilateral), or stronger on mostly flat CAD parts and lighter on curved ones "
+        "(adaptive); or nothing (none: the paper's pipeline) (default: %s)" % _defaults().refinement,
     )
 
 

@@ -67,16 +67,21 @@ class DenoiseOptions:
         axes, along which a CAD part's faces line up. Networks with per-face frames
         (``frame="local"``) have no frame to average over and run once.
       frame_rotations: how many orientations ``frame_averaging="random"`` averages over.
-      refinement: what follows the vertex update. ``"bilateral"`` (the default): one round of
-        bilateral normal filtering on the updated mesh, then the vertex update again
-        (:mod:`jaxdenoise.refinement`, parameters :data:`jaxdenoise.refinement.REFINEMENT`, chosen
-        on the training meshes). Not in the paper: it smooths the face-to-face roughness that
-        the network's separately predicted normals leave, and keeps creases. Over the 24
-        training meshes at n1-n3 it lowers the mean angular error of the bundled model from
-        5.31 to 5.07 degrees (``benchmarks/results/refinement_train.json``). It runs after the
-        multi-scale update too: on the unregistered runs' test cases it lowers every model's
-        angular error, multi-scale ones included, at nearly the same vertex distance
-        (``unregistered_figure12_refined.json``). ``"none"``: the paper's pipeline.
+      refinement: what follows the vertex update (:mod:`jaxdenoise.refinement`; not in the
+        paper): bilateral normal filtering on the updated mesh, then the vertex update again. It
+        smooths the face-to-face roughness that the network's separately predicted normals
+        leave, and keeps creases. ``"bilateral"``: one setting for every mesh
+        (:data:`jaxdenoise.refinement.REFINEMENT`), chosen on the training meshes; over their 72
+        cases (n1-n3) it lowers the bundled model's mean angular error from 5.31 to 5.07
+        degrees. ``"adaptive"`` (the default): three passes with a narrower range weight on
+        mostly flat meshes, one lighter pass on the others
+        (:data:`jaxdenoise.refinement.ADAPTIVE`, chosen on the same cases): 4.94 there. Chosen
+        without the mesh it is scored on (leave one mesh out), the adaptive rule gives 4.97
+        and the single setting 5.11 (``benchmarks/results/refinement_train.json``). It runs after
+        the multi-scale update too: on the unregistered runs' test cases the bilateral setting
+        lowers every model's angular error, multi-scale ones included, at nearly the same
+        vertex distance (``unregistered_figure12_refined.json``). ``"none"``: the paper's
+        pipeline.
     """
 
     iterations: int = DENOISE_ITERATIONS
@@ -87,7 +92,7 @@ class DenoiseOptions:
     seed: int = 0
     frame_averaging: str = "none"
     frame_rotations: int = 8
-    refinement: str = "bilateral"
+    refinement: str = "adaptive"
 
     def __post_init__(self):
         if self.refinement not in refinement.REFINEMENTS:
@@ -364,4 +369,6 @@ def refine_result(vertices: np.ndarray, faces: np.ndarray, options: DenoiseOptio
     """The step after the vertex update that ``options.refinement`` names (prepared coordinates)."""
     if options.refinement == "bilateral":
         return refinement.refine(vertices, faces, **refinement.REFINEMENT)
+    if options.refinement == "adaptive":
+        return refinement.refine_adaptive(vertices, faces)
     return vertices

@@ -12,20 +12,38 @@ update then fits the positions to the filtered normals.
 The parameters, :data:`REFINEMENT`, were chosen on the 24 training meshes with the bundled model
 (``python -m benchmarks.bench_refinement``, ``benchmarks/results/refinement_train.json``; a test
 ties them to its best row), as the tuned baselines choose theirs.
+
+The adaptive refinement (:func:`refine_adaptive`) picks one of two settings per mesh from the
+mesh itself: how much of it is flat (:func:`flat_share`). Why: on the training meshes the best
+setting splits by that share. Mostly flat CAD parts gain most from stronger filtering (more
+passes, a narrower range weight), since their creases are few and far apart. Curved and detailed
+meshes lose detail to it and want a lighter pass. The threshold and both settings
+(:data:`ADAPTIVE`) were chosen on the same training cases (a test ties them to the benchmark).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from jaxdenoise import baselines, mesh, vertex_update
+from jaxdenoise import baselines, facet_graph, mesh, metrics, vertex_update
 
 # sigma_spatial: x the mean distance between adjacent barycentres; sigma_range: on |n_i - n_j|;
 # vertex_iterations: of the second vertex update. Measured best on the training meshes
 # (refinement_train.json).
 REFINEMENT = dict(sigma_spatial=2.0, sigma_range=0.45, normal_iterations=1, vertex_iterations=15)
 
-REFINEMENTS = ("bilateral", "none")
+# Two faces sharing an edge count as flat where their normals differ by less than this (degrees):
+# well under what the noise leaves after the vertex update on curved parts (2.5-7 degrees median
+# on the training meshes' detailed shapes), well above the flat parts of CAD meshes (0.4-1).
+FLAT_ANGLE = 2.0
+
+# The adaptive choice (refinement_train.json, its adaptive rows): meshes whose flat share is above
+# the threshold get the flat setting, the others the general one.
+ADAPTIVE = dict(threshold=0.423,
+                flat=dict(sigma_spatial=2.0, sigma_range=0.3, normal_iterations=3, vertex_iterations=15),
+                general=dict(sigma_spatial=2.0, sigma_range=0.6, normal_iterations=1, vertex_iterations=5))
+
+REFINEMENTS = ("adaptive", "bilateral", "none")
 
 
 def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFINEMENT["sigma_spatial"],
@@ -54,3 +72,35 @@ def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFIN
     mesh.validate(vertices, faces)
     normals = baselines.bilateral_normals(vertices, faces, sigma_spatial, sigma_range, normal_iterations, graph=graph)
     return vertex_update.update_vertices(vertices, faces, normals, iterations=int(vertex_iterations))
+
+
+def flat_share(vertices: np.ndarray, faces: np.ndarray) -> float:
+    """The share of the pairs of faces that share an edge whose normals differ by less than
+    :data:`FLAT_ANGLE`: near 1 for a flat-sided CAD part, near 0 for a finely detailed surface or
+    a noisy one. Degenerate faces (no normal) count as not flat. 0 for a mesh without such pairs."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = np.asarray(faces)
+    mesh.validate(vertices, faces)
+    pairs = facet_graph.without_self_loops(facet_graph.facet_graph(faces, kind="dual"))
+    if pairs.senders.size == 0:
+        return 0.0
+    normals = mesh.face_normals_and_areas(vertices, faces)[0]
+    # A zero (degenerate) normal is 90 degrees from any other here, so it never counts as flat.
+    angles = metrics.angular_errors_of_normals(normals[pairs.senders], normals[pairs.receivers])
+    return float(np.mean(angles < FLAT_ANGLE))
+
+
+def adaptive_setting(vertices: np.ndarray, faces: np.ndarray, adaptive: dict = ADAPTIVE) -> dict:
+    """The setting of :func:`refine` (its keyword arguments; None: no refinement) that the adaptive
+    refinement uses for this mesh: ``adaptive["flat"]`` where its :func:`flat_share` is above
+    ``adaptive["threshold"]``, else ``adaptive["general"]``."""
+    return adaptive["flat"] if flat_share(vertices, faces) > adaptive["threshold"] else adaptive["general"]
+
+
+def refine_adaptive(vertices: np.ndarray, faces: np.ndarray, graph=None) -> np.ndarray:
+    """:func:`refine` at the setting :func:`adaptive_setting` chooses for the mesh ``(vertices,
+    faces)``, the mesh after the vertex update; the inputs are not modified."""
+    setting = adaptive_setting(vertices, faces)
+    if setting is None:  # the benchmark may choose no refinement for one side
+        return np.array(vertices, dtype=np.float64)
+    return refine(vertices, faces, graph=graph, **setting)

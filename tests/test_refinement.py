@@ -84,7 +84,7 @@ def test_a_broken_mesh_is_refused_with_the_count():
         refinement.refine(broken, faces)
 
 
-def test_denoise_refines_by_default_and_none_is_the_plain_vertex_update():
+def test_denoise_with_the_bilateral_refinement_refines_and_none_is_the_plain_vertex_update():
     import jax
 
     vertices, faces = grid(n=12, height=lambda x, y: 0.3 * np.abs(x))
@@ -93,7 +93,7 @@ def test_denoise_refines_by_default_and_none_is_the_plain_vertex_update():
     config = unet.UNetConfig()
     params = unet.init_params(jax.random.key(0), config)
     plain = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="none"))
-    refined = pipeline.denoise(noisy, params, config)
+    refined = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="bilateral"))
     prepared = mesh.prepare(noisy)
     options = pipeline.DenoiseOptions(refinement="none")
     normals = pipeline.predict_normals(prepared, params, config, options)
@@ -122,4 +122,88 @@ def test_the_default_refinement_is_the_setting_measured_best_on_the_training_mes
     assert {k: best.get(k) for k in refinement.REFINEMENT} == refinement.REFINEMENT
     none = next(r for r in rows if r["refinement"] == "none")
     assert best["value"] < none["value"]
-    assert pipeline.DenoiseOptions().refinement == "bilateral"
+
+
+# --------------------------------------------------------------------------- adaptive refinement
+
+
+def test_the_flat_share_counts_the_edge_pairs_that_do_not_bend():
+    vertices, faces = grid()
+    assert refinement.flat_share(vertices, faces) == 1.0
+    # z = |x| with n = 16: 8 columns of squares on each side, 8 rows (n // 2). Pairs sharing an
+    # edge: the diagonal in each of the 128 squares, plus 15 x 8 vertical and 16 x 7 horizontal
+    # edges between squares; only the 8 vertical edges on x = 0 cross the crease.
+    vertices, faces = grid(height=lambda x, y: np.abs(x))
+    pairs = 16 * 8 + 15 * 8 + 16 * 7
+    assert refinement.flat_share(vertices, faces) == pytest.approx((pairs - 8) / pairs)
+    # A sphere bends everywhere, by more than FLAT_ANGLE between neighbours at this resolution.
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    assert refinement.flat_share(sphere.vertices, sphere.faces) == 0.0
+
+
+def test_the_flat_share_ignores_face_order_rotation_and_scale_and_counts_degenerate_faces_as_bent():
+    vertices, faces = grid(height=lambda x, y: np.abs(x) + 0.05 * np.sin(4 * y))
+    share = refinement.flat_share(vertices, faces)
+    assert 0.0 < share < 1.0
+    rotation = trimesh.transformations.random_rotation_matrix(np.random.default_rng(2).random(3))[:3, :3]
+    order = np.random.default_rng(3).permutation(len(faces))
+    assert refinement.flat_share(3.0 * vertices @ rotation.T, faces[order]) == pytest.approx(share)
+    flat, flat_faces = grid()
+    collapsed = np.vstack([flat_faces, [0, 0, 1]])  # a degenerate face sharing the edge (0, 1)
+    assert refinement.flat_share(flat, collapsed) < 1.0
+
+
+def test_the_adaptive_refinement_filters_flat_parts_with_the_flat_setting_and_others_with_the_general_one():
+    adaptive = dict(refinement.ADAPTIVE)
+    vertices, faces = grid(height=lambda x, y: np.abs(x))
+    assert refinement.adaptive_setting(vertices, faces) == adaptive["flat"]
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    assert refinement.adaptive_setting(sphere.vertices, sphere.faces) == adaptive["general"]
+    rng = np.random.default_rng(4)
+    rough = sphere.vertices + rng.normal(0.0, 0.002, sphere.vertices.shape)
+    before = rough.copy()
+    out = refinement.refine_adaptive(rough, sphere.faces)
+    np.testing.assert_array_equal(rough, before)
+    expected = rough if adaptive["general"] is None else refinement.refine(rough, sphere.faces, **adaptive["general"])
+    np.testing.assert_allclose(out, expected, atol=1e-12)
+    # A threshold above every share sends every mesh to the general setting.
+    always_general = dict(adaptive, threshold=1.0, general=dict(sigma_spatial=1.0, sigma_range=0.3,
+                                                                normal_iterations=1, vertex_iterations=2))
+    assert refinement.adaptive_setting(vertices, faces, always_general) == always_general["general"]
+
+
+def test_denoise_with_the_adaptive_refinement_is_the_plain_update_then_refine_adaptive():
+    import jax
+
+    from jaxdenoise import vertex_update
+
+    vertices, faces = grid(n=12, height=lambda x, y: 0.3 * np.abs(x))
+    rng = np.random.default_rng(1)
+    noisy = trimesh.Trimesh(vertices + rng.normal(0.0, 0.01, vertices.shape), faces, process=False)
+    config = unet.UNetConfig()
+    params = unet.init_params(jax.random.key(0), config)
+    adaptive = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="adaptive"))
+    prepared = mesh.prepare(noisy)
+    options = pipeline.DenoiseOptions(refinement="none")
+    normals = pipeline.predict_normals(prepared, params, config, options)
+    updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
+    expected = prepared.to_trimesh(refinement.refine_adaptive(updated, prepared.faces), faces)
+    np.testing.assert_allclose(adaptive.vertices, expected.vertices, atol=1e-6)
+
+
+def test_the_adaptive_setting_is_the_rule_measured_best_on_the_training_meshes():
+    results = Path(__file__).parent.parent / "benchmarks" / "results" / "refinement_train.json"
+    if not results.is_file():
+        pytest.skip("benchmarks/results/refinement_train.json is not in this checkout")
+    rows = json.loads(results.read_text())["rows"]
+    chosen = next(r for r in rows if r["metric"] == "adaptive_angular_error_mean")
+    assert chosen["flat"] == refinement.ADAPTIVE["flat"]
+    assert chosen["general"] == refinement.ADAPTIVE["general"]
+    # ADAPTIVE's threshold is rounded; it must split the training cases as the measured one does.
+    shares = np.array([r["value"] for r in rows if r["metric"] == "flat_share"])
+    np.testing.assert_array_equal(shares > refinement.ADAPTIVE["threshold"], shares > chosen["threshold"])
+    # denoise's default is the adaptive refinement because, chosen without the mesh it scores, it
+    # beats the best single setting chosen the same way (leave one mesh out).
+    left_out = {r["metric"]: r["value"] for r in rows if r["metric"].endswith("_left_out")}
+    assert left_out["adaptive_angular_error_mean_left_out"] < left_out["single_angular_error_mean_left_out"]
+    assert pipeline.DenoiseOptions().refinement == "adaptive"

@@ -1,0 +1,38 @@
+"""The adaptive rule's search in ``bench_refinement``: exact on a case with a known answer, and
+its leave-one-mesh-out score counts a rule only on meshes it was not chosen on."""
+
+import numpy as np
+import pytest
+
+from benchmarks.bench_refinement import adaptive_errors, best_adaptive, best_single, left_out_means
+
+
+def test_the_search_finds_the_split_that_separates_two_kinds_of_case():
+    # Cases above a share of 0.5 are best with setting 1, the others with setting 2; setting 0 is
+    # the best single setting.
+    shares = np.array([0.1, 0.2, 0.3, 0.6, 0.7, 0.9])
+    errors = np.array([[2.0, 3.0, 1.0]] * 3 + [[2.0, 1.0, 3.0]] * 3)
+    assert best_single(errors) == 0
+    threshold, flat, general = best_adaptive(errors, shares)
+    assert (flat, general) == (1, 2)
+    assert threshold == pytest.approx(0.45)  # halfway between the shares on either side of the split
+    np.testing.assert_array_equal(adaptive_errors(errors, shares, threshold, flat, general), np.ones(6))
+
+
+def test_one_setting_for_all_is_among_the_rules_tried():
+    shares = np.array([0.1, 0.5, 0.9])
+    errors = np.array([[1.0, 2.0], [1.0, 2.0], [1.0, 2.0]])
+    threshold, flat, general = best_adaptive(errors, shares)
+    np.testing.assert_array_equal(adaptive_errors(errors, shares, threshold, flat, general), np.ones(3))
+
+
+def test_leaving_a_mesh_out_scores_it_with_a_rule_chosen_without_it():
+    # Meshes a, c, d are best with setting 0; only b, the flattest, with setting 1. On all four the
+    # adaptive rule gives b its own setting (mean 0); chosen without b, no rule can.
+    shares = np.array([0.2, 0.8, 0.4, 0.6])
+    groups = np.array(["a", "b", "c", "d"])
+    errors = np.array([[0.0, 3.0], [2.0, 0.0], [0.0, 3.0], [0.0, 3.0]])
+    threshold, flat, general = best_adaptive(errors, shares)
+    assert adaptive_errors(errors, shares, threshold, flat, general).mean() == 0.0
+    single, adaptive = left_out_means(errors, shares, groups)
+    assert single == 0.5 and adaptive == 0.5
