@@ -2,7 +2,8 @@
 
 For each mesh: preprocessing (prepare + facet graph + Graclus hierarchy + features + padding),
 the network forward pass (random weights), 60 vertex-update iterations, the bilateral refinement
-that ``denoise`` runs after the update by default, each as the median of
+after the update and the two settings of the adaptive one that ``denoise`` runs by default (and
+its flat share), each as the median of
 warm runs, plus cold compile times; and the peak resident memory of a whole ``denoise`` call,
 measured in a fresh process per mesh so that earlier meshes do not inflate it.
 
@@ -75,11 +76,19 @@ def bench_mesh(name: str, m: trimesh.Trimesh, repeats: int, params, config) -> l
     row("vertex_update_first_call", t_cold_vu, "s", iterations=60)
     row("vertex_update", t_vu, "s", iterations=60)
 
-    # denoise's default step after the update: one bilateral pass (graph, weights) and 15 more iterations.
+    # The step after the update: the bilateral setting (one pass: graph, weights; 15 more
+    # iterations), and the adaptive refinement, denoise's default: its flat share, then one of
+    # its two settings, each timed, since which one runs depends on the mesh.
     updated = update()
     refine = lambda: refinement.refine(updated, prepared.faces, **refinement.REFINEMENT)
     t_refine, _ = median_seconds(refine, repeats=repeats)
     row("refinement", t_refine, "s", **refinement.REFINEMENT)
+    t_share, _ = median_seconds(lambda: refinement.flat_share(updated, prepared.faces), repeats=repeats)
+    row("refinement_flat_share", t_share, "s")
+    for side in ("flat", "general"):
+        setting = refinement.ADAPTIVE[side]
+        t_side, _ = median_seconds(lambda: refinement.refine(updated, prepared.faces, **setting), repeats=repeats)
+        row(f"refinement_adaptive_{side}", t_side, "s", **setting)
     return rows
 
 

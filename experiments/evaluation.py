@@ -3,9 +3,9 @@
 The mean angular error (degrees, :func:`jaxdenoise.metrics.mean_angular_error`) of every test mesh
 at every noise level, for: the noisy input, each baseline with parameters tuned on training
 meshes only, the network's raw normals (before any vertex moves), the network followed by
-the vertex update (the paper's reported number), and that result after the bilateral refinement
-that ``denoise`` runs by default (:mod:`jaxdenoise.refinement`; not in the paper). Averages per
-category and per level.
+the vertex update (the paper's reported number), and that result after the refinement that
+``denoise`` runs by default (:mod:`jaxdenoise.refinement`, adaptive; not in the paper). Averages
+per category and per level.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from typing import Sequence
 import numpy as np
 import trimesh
 
-from jaxdenoise import baselines, metrics, mesh, noise, pipeline, refinement, unet, vertex_update
+from jaxdenoise import baselines, metrics, mesh, noise, pipeline, unet, vertex_update
 from jaxdenoise.train import TrainingMesh
 
 # A few points per baseline, around the documented grids' best values on the shared training
@@ -110,6 +110,7 @@ def evaluate(cases: Sequence[TestCase], params, network: unet.UNetConfig, tuned:
     "seconds"}`` per test case and method."""
     options = pipeline.DenoiseOptions(iterations=vertex_iterations, patch_faces=patch_faces,
                                       refinement="none")  # the paper's pipeline
+    refined_options = pipeline.DenoiseOptions()  # denoise's default refinement, for the last row
     rows = []
     for case in cases:
         common = {"mesh": case.name, "category": case.category, "level": case.level, "source": case.source,
@@ -132,7 +133,8 @@ def evaluate(cases: Sequence[TestCase], params, network: unet.UNetConfig, tuned:
         result = prepared.to_trimesh(vertices, np.asarray(case.noisy.faces))
         rows.append({**common, "method": UPDATED, "angular_error": metrics.mean_angular_error(result, case.original),
                      "seconds": time.perf_counter() - start})
-        refined = prepared.to_trimesh(refinement.refine(vertices, prepared.faces), np.asarray(case.noisy.faces))
+        refined = prepared.to_trimesh(pipeline.refine_result(vertices, prepared.faces, refined_options),
+                                      np.asarray(case.noisy.faces))
         rows.append({**common, "method": REFINED, "angular_error": metrics.mean_angular_error(refined, case.original),
                      "seconds": time.perf_counter() - start})
     return rows
