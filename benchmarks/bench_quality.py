@@ -1,16 +1,17 @@
 """The shipped model against the issue's quality bar, on the same test cases as the baselines.
 
     python -m benchmarks.bench_quality [--model PATH] [--draws 3] [--iterations N]
-        [--frame-averaging none|signs|random] [--frame-rotations K] [--refinement bilateral|none]
+        [--frame-averaging none|signs|random] [--frame-rotations K] [--refinement adaptive|bilateral|none]
 
 ``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
 package). Every ``synthetic/test`` original gets ``--draws`` fresh noise draws per level with the
 seeds of ``bench_baselines`` (so the noisy meshes are the very ones the baselines were scored
 on), plus the two real noisy test pairs. For each case: the network's raw normals and the mesh
 after the vertex update (``denoise``'s default options: one pass of the network, 15 iterations,
-then the bilateral refinement; or ``--iterations N``, ``--frame-averaging``, ``--refinement none``
-for the paper's pipeline), by mean angular error (degrees) and vertex-to-surface distance
-(bounding-box diagonals). The bars, from ``baselines.json``:
+then the adaptive refinement; or ``--iterations N``, ``--frame-averaging``, ``--refinement
+bilateral|none``, ``none`` being the paper's pipeline), by mean angular error (degrees) and
+vertex-to-surface distance (bounding-box diagonals), and the flat share of the mesh after the
+update, on which the adaptive refinement decides. The bars, from ``baselines.json``:
 
 - per level, the fresh-noise mean after vertex updating at most 0.85 x the best tuned baseline's;
 - at n2, the mean over joint, part_Lp, screwdriver, nicolo and carter100K at most the mean of
@@ -147,9 +148,13 @@ def main(argv=None) -> int:
         prepared = mesh.prepare(noisy)
         raw = pipeline.predict_normals(prepared, params, config, options)
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, raw, iterations=options.iterations)
+        update_seconds = time.perf_counter() - start
+        # What the adaptive refinement decides on (recorded for every refinement, outside the timing).
+        flat = refinement.flat_share(vertices, prepared.faces)
+        start_refinement = time.perf_counter()
         vertices = pipeline.refine_result(vertices, prepared.faces, options)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
-        seconds = time.perf_counter() - start
+        seconds = update_seconds + time.perf_counter() - start_refinement
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
         # Where the errors lie: the share of faces off by more than 10 degrees, ours and bilateral's.
         ours = metrics.angular_errors(result, original)
@@ -165,6 +170,7 @@ def main(argv=None) -> int:
             "faces_above_10deg": (float(np.mean(ours > 10.0)), "fraction"),
             "bilateral_median_angular_error": (float(np.median(classic)), "deg"),
             "bilateral_faces_above_10deg": (float(np.mean(classic > 10.0)), "fraction"),
+            "flat_share_after_update": (flat, "fraction"),
         }
         rows.extend({"metric": k, "value": v, "unit": u, **common} for k, (v, u) in values.items())
         print(f"{name:12s} {level} {draw} noisy {values['angular_error_noisy'][0]:6.2f}  raw "
@@ -251,16 +257,18 @@ def markdown(rows: list[dict], described: str) -> str:
     lines += ["", "## Per mesh (mean over draws)", "",
               "Median and share of faces above 10 degrees: ours / bilateral (at its tuned parameters) on the "
               "same noisy mesh.", "",
+              "Flat share: of the mesh after the first vertex update (`jaxdenoise.refinement.flat_share`); "
+              f"the adaptive refinement uses its flat setting above {refinement.ADAPTIVE['threshold']}.", "",
               "| source | mesh | level | noisy | raw normals | after vertex update | vertex distance (1e-3) "
-              "| median | faces > 10 deg |",
-              "|---|---|---|---|---|---|---|---|---|"]
+              "| median | faces > 10 deg | flat share |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
     for key in keys:
         m = lambda metric: np.mean(table[(*key, metric)])  # noqa: E731
         lines.append(f"| {key[0]} | {key[1]} | {key[2]} | {m('angular_error_noisy'):.2f} | "
                      f"{m('angular_error_raw_normals'):.2f} | {m('angular_error'):.2f} | "
                      f"{1e3 * m('vertex_distance'):.3f} | {m('median_angular_error'):.2f} / "
                      f"{m('bilateral_median_angular_error'):.2f} | {100 * m('faces_above_10deg'):.1f}% / "
-                     f"{100 * m('bilateral_faces_above_10deg'):.1f}% |")
+                     f"{100 * m('bilateral_faces_above_10deg'):.1f}% | {m('flat_share_after_update'):.2f} |")
     return "\n".join(lines) + "\n"
 
 

@@ -11,6 +11,7 @@ import sys
 import numpy as np
 
 from benchmarks.bench_quality import bars_table
+from benchmarks.bench_refinement import label as setting_label
 from benchmarks.common import REPO, RESULTS
 
 # (result file, metric, label, target or None): the core pipeline's targets from issue 2.
@@ -20,7 +21,10 @@ CORE = [
     ("forward_first_call", "network forward pass, first call (compile + run)", None),
     ("vertex_update", "60 vertex-update iterations, warm", {"carter100K": 0.5}),
     ("vertex_update_first_call", "60 vertex-update iterations, first call", None),
-    ("refinement", "the refinement after the vertex update (one bilateral pass, 15 iterations), warm", None),
+    ("refinement", "the bilateral refinement after the vertex update (one pass, 15 iterations), warm", None),
+    ("refinement_flat_share", "the adaptive refinement's flat share of the updated mesh, warm", None),
+    ("refinement_adaptive_flat", "the adaptive refinement's flat setting (three passes, 15 iterations), warm", None),
+    ("refinement_adaptive_general", "the adaptive refinement's general setting (one pass, 5 iterations), warm", None),
     ("denoise_warm", "whole `denoise`, warm", None),
     ("denoise_cold_process", "whole `denoise`, first call in a fresh process (compiles)", None),
     ("denoise_peak_rss", "peak resident memory of a process running `denoise` twice", {"iron": 4.0}),
@@ -102,7 +106,26 @@ def refinement_section(name: str = "refinement_train") -> list[str]:
            f"{len(ranked) - 1} settings, and none.", "",
            "| refinement | angular error (deg) | vertex distance (1e-3 of the diagonal) |", "|---|---|---|"]
     out += [f"| {k} | {means[k]['value']:.3f} | {distances[k] * 1e3:.3f} |" for k in shown]
+    rows = {r["metric"]: r for r in result["rows"]}
+    adaptive = rows.get("adaptive_angular_error_mean")
+    if adaptive:
+        out += ["", f"Adaptive (`refinement=\"adaptive\"`): {setting_label(adaptive['flat'])} where the flat share of the "
+                f"updated mesh is above {adaptive['threshold']:.3f} ({adaptive['flat_cases']} of {cases} cases), else "
+                f"{setting_label(adaptive['general'])}: {adaptive['value']:.3f}. Chosen without the mesh scored (leave one "
+                f"mesh out): adaptive {rows['adaptive_angular_error_mean_left_out']['value']:.3f}, the best single "
+                f"setting {rows['single_angular_error_mean_left_out']['value']:.3f}. Vertex distance under the "
+                f"adaptive rule, from the per-case rows: {adaptive_distance(result['rows'], adaptive) * 1e3:.3f}."]
     return out + [""]
+
+
+def adaptive_distance(rows: list[dict], adaptive: dict) -> float:
+    """Mean vertex distance over the cases of ``bench_refinement`` under its adaptive rule: each
+    case's distance at the setting its flat share picks."""
+    shares = {(r["mesh"], r["level"]): r["value"] for r in rows if r["metric"] == "flat_share"}
+    distances = {(r["mesh"], r["level"], r["refinement"]): r["value"] for r in rows if r["metric"] == "vertex_distance"}
+    picked = [distances[case + (setting_label(adaptive["flat"] if share > adaptive["threshold"] else adaptive["general"]),)]
+              for case, share in shares.items()]
+    return float(np.mean(picked))
 
 
 def generalisation_section(name: str) -> list[str]:
@@ -222,6 +245,7 @@ def main() -> int:
     # 60), and the models scored but not shipped (two stages after it, two means of its weights
     # with theirs, one stage beside it).
     titles = {"quality_without_refinement": "The bundled model without the refinement (the paper's pipeline)",
+              "quality_bilateral": "The bundled model with the single-setting bilateral refinement (the default before the adaptive one)",
               "quality_he_blend3": "The stage it was trained from, bundled before it, at 15 iterations,",
               "quality_60_iterations": "The same stage (`he_blend3`) with the paper's 60 vertex-update iterations",
               "quality_he_blend4": "Another stage from `he_blend3`, not shipped (60 iterations),",
@@ -229,7 +253,7 @@ def main() -> int:
               "quality_he_signs3": "The stage after that (`he_signs3`), not shipped,",
               "quality_he_signs_soup": "The mean of the weights of `he_signs`, `he_signs2` and `he_signs3`, not shipped,",
               "quality_he_signs_soup2": "The mean of the weights of `he_signs` and `he_signs2`, not shipped,"}
-    for name in ("quality_without_refinement", "quality_he_signs2", "quality_he_signs3", "quality_he_signs_soup", "quality_he_signs_soup2", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
+    for name in ("quality_without_refinement", "quality_bilateral", "quality_he_signs2", "quality_he_signs3", "quality_he_signs_soup", "quality_he_signs_soup2", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
                  "quality_he_blend2", "quality_he_blend4"):
         candidate = load(name)
         if candidate:

@@ -196,10 +196,11 @@ def card() -> str:
         lines.append("Not yet measured for these weights: run `python -m benchmarks.bench_quality`, then "
                      "`python -m experiments.ship --card`.")
     else:
-        refined = scored.get("refinement", "none") == "bilateral"
+        scored_refinement = scored.get("refinement", "none")
+        refined = scored_refinement != "none"
         lines += [f"From `benchmarks/results/quality.json` ({scored['date'][:10]}, `{scored['command']}`): "
                   f"mean angular error after {scored.get('iterations', 60)} vertex-update iterations"
-                  + (" and the bilateral refinement of `jaxdenoise.refinement`" if refined else "")
+                  + (f" and the {scored_refinement} refinement of `jaxdenoise.refinement`" if refined else "")
                   + f" (denoise's default{'s' if refined else ''}), degrees; fresh noise is 3 draws per "
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]

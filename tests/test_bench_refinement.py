@@ -36,3 +36,16 @@ def test_leaving_a_mesh_out_scores_it_with_a_rule_chosen_without_it():
     assert adaptive_errors(errors, shares, threshold, flat, general).mean() == 0.0
     single, adaptive = left_out_means(errors, shares, groups)
     assert single == 0.5 and adaptive == 0.5
+
+
+def test_the_summary_scores_each_case_at_the_setting_its_flat_share_picks():
+    from benchmarks.bench_refinement import label
+    from benchmarks.summary import adaptive_distance
+
+    flat = dict(sigma_spatial=2.0, sigma_range=0.3, normal_iterations=3, vertex_iterations=15)
+    rows = [{"metric": "flat_share", "mesh": "cube", "level": "n1", "value": 0.8},
+            {"metric": "flat_share", "mesh": "bunny", "level": "n1", "value": 0.1}]
+    for mesh, here in (("cube", {"none": 5.0, label(flat): 1.0}), ("bunny", {"none": 2.0, label(flat): 9.0})):
+        rows += [{"metric": "vertex_distance", "mesh": mesh, "level": "n1", "refinement": k, "value": v}
+                 for k, v in here.items()]
+    assert adaptive_distance(rows, dict(threshold=0.5, flat=flat, general=None)) == (1.0 + 2.0) / 2

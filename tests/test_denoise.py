@@ -163,5 +163,6 @@ def test_the_command_line_uses_the_library_defaults_unless_told():
     args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--iterations", "60", "--frame-averaging",
                                      "random", "--rotations", "4"])
     assert cli._options(args) == pipeline.DenoiseOptions(iterations=60, frame_averaging="random", frame_rotations=4)
-    args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--refinement", "none"])
-    assert cli._options(args) == pipeline.DenoiseOptions(refinement="none")
+    for choice in ("none", "bilateral", "adaptive"):
+        args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--refinement", choice])
+        assert cli._options(args) == pipeline.DenoiseOptions(refinement=choice)
