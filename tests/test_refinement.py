@@ -84,22 +84,30 @@ def test_a_broken_mesh_is_refused_with_the_count():
         refinement.refine(broken, faces)
 
 
-def test_denoise_with_the_bilateral_refinement_refines_and_none_is_the_plain_vertex_update():
+def noisy_crease_and_its_plain_update():
+    """A noisy 0.3-slope crease, a random-weight network, and the mesh after the plain vertex
+    update at denoise's iterations (prepared coordinates): what every refinement starts from."""
     import jax
+
+    from jaxdenoise import vertex_update
 
     vertices, faces = grid(n=12, height=lambda x, y: 0.3 * np.abs(x))
     rng = np.random.default_rng(1)
     noisy = trimesh.Trimesh(vertices + rng.normal(0.0, 0.01, vertices.shape), faces, process=False)
     config = unet.UNetConfig()
     params = unet.init_params(jax.random.key(0), config)
-    plain = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="none"))
-    refined = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="bilateral"))
     prepared = mesh.prepare(noisy)
     options = pipeline.DenoiseOptions(refinement="none")
     normals = pipeline.predict_normals(prepared, params, config, options)
-    from jaxdenoise import vertex_update
-
     updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
+    return noisy, params, config, prepared, updated
+
+
+def test_denoise_with_the_bilateral_refinement_refines_and_none_is_the_plain_vertex_update():
+    noisy, params, config, prepared, updated = noisy_crease_and_its_plain_update()
+    faces = np.asarray(noisy.faces)
+    plain = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="none"))
+    refined = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="bilateral"))
     np.testing.assert_allclose(plain.vertices, prepared.to_trimesh(updated, faces).vertices, atol=1e-6)
     expected = prepared.to_trimesh(refinement.refine(updated, prepared.faces), faces)
     np.testing.assert_allclose(refined.vertices, expected.vertices, atol=1e-6)
@@ -173,21 +181,9 @@ def test_the_adaptive_refinement_filters_flat_parts_with_the_flat_setting_and_ot
 
 
 def test_denoise_with_the_adaptive_refinement_is_the_plain_update_then_refine_adaptive():
-    import jax
-
-    from jaxdenoise import vertex_update
-
-    vertices, faces = grid(n=12, height=lambda x, y: 0.3 * np.abs(x))
-    rng = np.random.default_rng(1)
-    noisy = trimesh.Trimesh(vertices + rng.normal(0.0, 0.01, vertices.shape), faces, process=False)
-    config = unet.UNetConfig()
-    params = unet.init_params(jax.random.key(0), config)
+    noisy, params, config, prepared, updated = noisy_crease_and_its_plain_update()
     adaptive = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="adaptive"))
-    prepared = mesh.prepare(noisy)
-    options = pipeline.DenoiseOptions(refinement="none")
-    normals = pipeline.predict_normals(prepared, params, config, options)
-    updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
-    expected = prepared.to_trimesh(refinement.refine_adaptive(updated, prepared.faces), faces)
+    expected = prepared.to_trimesh(refinement.refine_adaptive(updated, prepared.faces), np.asarray(noisy.faces))
     np.testing.assert_allclose(adaptive.vertices, expected.vertices, atol=1e-6)
 
 
