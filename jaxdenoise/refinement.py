@@ -32,9 +32,10 @@ from jaxdenoise import baselines, facet_graph, mesh, metrics, vertex_update
 # (refinement_train.json).
 REFINEMENT = dict(sigma_spatial=2.0, sigma_range=0.45, normal_iterations=1, vertex_iterations=15)
 
-# Two faces sharing an edge count as flat where their normals differ by less than this (degrees):
-# well under what the noise leaves after the vertex update on curved parts (2.5-7 degrees median
-# on the training meshes' detailed shapes), well above the flat parts of CAD meshes (0.4-1).
+# Two faces sharing an edge count as flat where their normals differ by less than this (degrees).
+# Set once, not tuned: a few degrees is what a curved part's faces turn by from one to the next at
+# these meshes' resolutions, while the residual noise on a plane after the vertex update is well
+# under it; the threshold on the share is what bench_refinement chooses.
 FLAT_ANGLE = 2.0
 
 # The adaptive choice (refinement_train.json, its adaptive rows): meshes whose flat share is above

@@ -82,6 +82,8 @@ def test_a_broken_mesh_is_refused_with_the_count():
     broken[3] = np.nan
     with pytest.raises(MeshError, match="1 of .* vertices used by faces have non-finite coordinates"):
         refinement.refine(broken, faces)
+    with pytest.raises(MeshError, match="1 of .* vertices used by faces have non-finite coordinates"):
+        refinement.refine_adaptive(broken, faces)
 
 
 def noisy_crease_and_its_plain_update():
