@@ -1,6 +1,6 @@
 """The paper's figure 12 for our CPU-sized unregistered runs, all in one table and one plot.
 
-    python -m benchmarks.bench_unregistered_figure12 [--refinement none|bilateral] [--name NAME]
+    python -m benchmarks.bench_unregistered_figure12 [--refinement none|bilateral|adaptive] [--name NAME]
 
 ``python -m experiments.unregistered`` writes one report per run, and the later runs trained only
 the multi-scale variant (restarting from the committed standard model), so no single report
@@ -16,8 +16,8 @@ with:
 
 Each model's rows should equal those in its run's ``results.json``: the rows
 ``max_relative_difference_to_run`` say how closely the committed files reproduce them.
-``--refinement bilateral`` follows every update with the refinement that ``denoise`` runs by
-default (:mod:`jaxdenoise.refinement`, chosen with the bundled single-scale model), to measure
+``--refinement bilateral`` or ``adaptive`` (``denoise``'s default) follows every update with that
+refinement (:mod:`jaxdenoise.refinement`, chosen with the bundled single-scale model), to measure
 what it does to these models; the runs did not use it, so there are no rows to reproduce then.
 Writes ``benchmarks/results/NAME.json`` (default ``unregistered_figure12``: rows per case, then
 means), ``.md`` (tables) and ``.svg`` (vertex distance and angular error by noise level).

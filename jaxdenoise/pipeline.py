@@ -78,10 +78,11 @@ class DenoiseOptions:
         (:data:`jaxdenoise.refinement.ADAPTIVE`, chosen on the same cases): 4.94 there. Chosen
         without the mesh it is scored on (leave one mesh out), the adaptive rule gives 4.97
         and the single setting 5.11 (``benchmarks/results/refinement_train.json``). It runs after
-        the multi-scale update too: on the unregistered runs' test cases the bilateral setting
-        lowers every model's angular error, multi-scale ones included, at nearly the same
-        vertex distance (``unregistered_figure12_refined.json``). ``"none"``: the paper's
-        pipeline.
+        the multi-scale update too: on the unregistered runs' test cases either setting lowers
+        every model's angular error, multi-scale ones included, the adaptive one most (the
+        standard model's from 4.71 to 3.61 degrees), at nearly the same vertex distance
+        (``unregistered_figure12_refined.json``, ``unregistered_figure12_adaptive.json``).
+        ``"none"``: the paper's pipeline.
     """
 
     iterations: int = DENOISE_ITERATIONS
