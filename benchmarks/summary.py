@@ -168,6 +168,24 @@ def capacity_section(name: str) -> list[str]:
     return out
 
 
+def head_refit_section(name: str = "head_refit") -> list[str]:
+    refit = load(name)
+    if not refit:
+        return []
+    rows = refit["rows"]
+    out = [f"## The level-0 head refitted alone on a frozen U-Net (`{name}.json`)", "", header(refit), "",
+           f"{refit['training_rows']:,} cached training rows from {refit['examples']} examples; {refit['steps']} "
+           f"steps of {refit['batch']:,} rows, Adam from {refit['learning_rate']:g}, cosine. Validation: the "
+           "lineage's held-back meshes and draws, every face (degrees).", "",
+           "| head | step | validation | cached training loss |", "|---|---|---|---|"]
+    loss = {(r["head"], r["step"]): r["value"] for r in rows if r["metric"] == "training_loss_cached"}
+    for r in rows:
+        if r["metric"] == "validation_error":
+            out.append(f"| {r['head']} | {r['step']} | {r['value']:.3f} | {loss[r['head'], r['step']]:.3f} |")
+    out.append("")
+    return out
+
+
 def unregistered_section() -> list[str]:
     """One row per committed ``experiments.unregistered`` run (``unregistered_*/results.json``)
     and method: the figure-12 means over the run's test cases, with what sets the runs apart."""
@@ -340,6 +358,7 @@ def main() -> int:
         out += generalisation_section(name)
     for name in ("fit_capacity", "fit_capacity_blend4"):
         out += capacity_section(name)
+    out += head_refit_section()
     signal = load("signal")
     if signal:
         layered = [r for r in signal["rows"] if "layer" in r]

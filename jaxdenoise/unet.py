@@ -353,6 +353,12 @@ def _head(params, x, slope, bases=None):
     return unit(_head_output(params, x, slope, bases))
 
 
+def level0_head(head_params: dict, inputs: jnp.ndarray, config: "UNetConfig", bases: jnp.ndarray | None = None) -> jnp.ndarray:
+    """``[k, 3]`` unit normals of the level-0 head from what :func:`apply` gives it
+    (``head_taps``), in the frame the network works in."""
+    return _head(head_params, inputs, config.negative_slope, bases)
+
+
 def mean_pool_normals(normals: jnp.ndarray, cluster: jnp.ndarray, coarse: PaddedGraph) -> jnp.ndarray:
     """``[n_fine_pad, 3] -> [n_coarse_pad, 3]``: the normalised mean of each cluster's normals
     (padding rows are zero, so they add nothing); zero on padding nodes."""
@@ -368,6 +374,7 @@ def apply(
     rows: jnp.ndarray | None = None,
     taps: dict | None = None,
     frame_rotation: jnp.ndarray | None = None,
+    head_taps: dict | None = None,
 ):
     """Denoised unit normals.
 
@@ -385,6 +392,11 @@ def apply(
         ``frame="none"``) and rotates its normals back. For test-time rotation averaging
         (:attr:`jaxdenoise.pipeline.DenoiseOptions.frame_averaging`); not with ``frame="local"``,
         whose per-face frames already remove any global rotation.
+      head_taps: a dict that receives what the level-0 head sees, on every row: ``"inputs"``
+        ``[n_node_pad, d]``, ``"bases"`` (what it blends, or None) and ``"axes"`` (the frame its
+        output is in, or None), so that the head can be refitted alone on a frozen U-Net
+        (``benchmarks/bench_head_refit.py``). With ``frame="principal_axes"`` the head's output
+        is in the frame: ``frames.from_frame`` of it is the normal.
 
     Returns:
       ``[n_node_pad, 3]`` (or ``[k, 3]``) unit normals, zero on padding rows; with
@@ -437,6 +449,8 @@ def apply(
 
     if config.head_sees_normal:  # appended last, so a head trained without it is the first rows
         x0 = jnp.concatenate([x0, features[:, :3]], axis=-1)
+    if head_taps is not None:
+        head_taps.update(inputs=x0, bases=bases, axes=axes)
     if rows is None:
         normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope, bases), 0.0)
     else:

@@ -254,3 +254,26 @@ def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_corr
     assert float(jnp.abs(grads["head1"]["out"]["w"]).max()) > 0.0
     with pytest.raises(ValueError, match="without rows"):
         unet.apply(params, features, hierarchy, config, jnp.arange(4, dtype=jnp.int32))
+
+
+@pytest.mark.parametrize("frame", ["none", "principal_axes"])
+def test_head_taps_give_the_head_what_it_sees(sphere, frame):
+    # bench_head_refit refits the head alone on these: the level-0 head applied to them, taken
+    # back out of the frame, must be the network's output exactly, blend and sign flip included.
+    features, hierarchy, n_face = sphere
+    config = CONFIG.replace(head_sees_normal=True, frame=frame, filter_blend=2, blend_bilateral=1, weight_init="he")
+    params = unet.init_params(jax.random.key(3), config)
+    blend = params["head0"]["blend"]
+    params["head0"]["blend"] = {"w": 0.01 * jax.random.normal(jax.random.key(4), blend["w"].shape), "b": blend["b"] + 0.3}
+    flip = jnp.diag(jnp.array([1.0, -1.0, -1.0]))
+    taps = {}
+    normals = np.asarray(unet.apply(params, features, hierarchy, config, frame_rotation=flip, head_taps=taps))
+    assert taps["bases"].shape == (features.shape[0], config.blend_bases, 3)
+    if frame == "none":  # no frame of its own: it works in the rotated coordinates
+        np.testing.assert_array_equal(np.asarray(taps["axes"]), np.asarray(flip))
+    head = unet.level0_head(params["head0"], taps["inputs"], config, taps["bases"])
+    back = np.asarray(head @ taps["axes"])
+    np.testing.assert_allclose(back[:n_face], normals[:n_face], atol=1e-5)
+    # The blend matters here: without the bases the head gives other normals.
+    alone = np.asarray(unet.level0_head(params["head0"], taps["inputs"], config) @ taps["axes"])
+    assert np.max(np.abs(alone[:n_face] - normals[:n_face])) > 1e-2
