@@ -2,13 +2,13 @@
 
 import pytest
 
-from benchmarks import (bench_clean_input, bench_generalisation, bench_inference_options, bench_multiscale_pooled,
-                        bench_refinement, bench_unregistered_figure12)
+from benchmarks import (bench_clean_input, bench_generalisation, bench_head_refit, bench_inference_options,
+                        bench_multiscale_pooled, bench_refinement, bench_unregistered_figure12)
 from jaxdenoise import refinement
 
 
-@pytest.mark.parametrize("bench", [bench_clean_input, bench_generalisation, bench_inference_options, bench_refinement,
-                                   bench_unregistered_figure12])
+@pytest.mark.parametrize("bench", [bench_clean_input, bench_generalisation, bench_head_refit, bench_inference_options,
+                                   bench_refinement, bench_unregistered_figure12])
 @pytest.mark.parametrize("name", ["../outside", "", "sub/dir", "two words"])
 def test_a_results_name_with_a_folder_or_nothing_in_it_is_refused(bench, name, capsys):
     with pytest.raises(SystemExit) as stop:
