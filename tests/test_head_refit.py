@@ -31,19 +31,21 @@ def params():
     return params
 
 
-@pytest.mark.parametrize("sign", range(len(frames.AXIS_SIGNS)))
-def test_cached_rows_give_the_networks_own_angles(example, params, sign):
-    flip = frames.AXIS_SIGNS[sign]
+def test_cached_rows_give_the_networks_own_angles_in_every_sign_choice(example, params):
     rows = example.valid[::3]
-    cached = bench_head_refit.head_rows(params, CONFIG, [example], lambda e: rows, [flip])
-    assert len(cached) == len(rows) and list(cached.sizes) == [len(rows)]
+    flips = frames.AXIS_SIGNS
+    cached = bench_head_refit.head_rows(params, CONFIG, [example] * len(flips), lambda e: rows, flips)
+    assert len(cached) == len(flips) * len(rows) and list(cached.sizes) == [len(rows)] * len(flips)
     angles = np.asarray(bench_head_refit.make_angles(CONFIG)(params["head0"], cached.inputs, cached.bases,
-                                                             cached.targets))
-    normals = unet.apply(params, jnp.asarray(example.features), example.hierarchy, CONFIG,
-                         frame_rotation=jnp.asarray(flip))
-    expected = np.asarray(train.angle_degrees(normals[rows], jnp.asarray(example.targets[rows])))
-    np.testing.assert_allclose(angles, expected, atol=2e-3)
+                                                             cached.targets)).reshape(len(flips), len(rows))
+    apply = jax.jit(unet.apply, static_argnums=3)
+    for flip, cached_angles in zip(flips, angles):
+        normals = apply(params, jnp.asarray(example.features), example.hierarchy, CONFIG, frame_rotation=jnp.asarray(flip))
+        expected = np.asarray(train.angle_degrees(normals[rows], jnp.asarray(example.targets[rows])))
+        np.testing.assert_allclose(cached_angles, expected, atol=2e-3)
     assert angles.mean() > 1.0  # a random network: the check is not of zeros
+    # The sign choices see different inputs, so the check covers the frame, not one choice.
+    assert np.max(np.abs(angles[0] - angles[1])) > 0.1
 
 
 def test_per_example_means_split_the_rows_by_example():
