@@ -105,9 +105,10 @@ def main(argv=None) -> int:
     params, network, about = model_and_about(args.model)
     if network.frame == "local" or network.multi_scale:
         parser.error("the refit is for a single-scale network with a global frame (or none)")
-    config = he_signs.get_config().train.replace(example_seed=EXAMPLE_SEED)
+    lineage = he_signs.get_config()
+    config = lineage.train.replace(example_seed=EXAMPLE_SEED)
     meshes = train.load_cnr_meshes(root / "synthetic")
-    fit, held_back = train.split_validation(meshes, he_signs.get_config().validation_meshes, config.seed)
+    fit, held_back = train.split_validation(meshes, lineage.validation_meshes, config.seed)
 
     start = time.perf_counter()
     rng = np.random.default_rng(EXAMPLE_SEED)
