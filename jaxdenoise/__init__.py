@@ -1,48 +1,52 @@
 """jaxdenoise: feature-preserving mesh denoising with facet graph convolutions, in JAX.
 
 A reimplementation of Armando, Franco and Boyer, "Mesh Denoising with Facet Graph Convolutions".
-The flow, each step a module of its own::
+The flow, each step a module of its own (:func:`denoise` runs all of it)::
 
-    mesh.prepare -> facet_graph -> coarsening (Graclus) -> graph (padding) -> unet (FeaSt)
-         -> vertex_update (Sun et al.) -> refinement (bilateral, adaptive; not in the paper)
-         -> back to the caller's frame
+    mesh.prepare -> features (facet_graph, coarsening, graph) -> unet (FeaSt)
+         -> vertex_update (Sun et al.) -> refinement (bilateral; not in the paper) -> caller's frame
 
-:func:`denoise` runs all of it; :func:`predict_normals` and :func:`update_vertices` are its two
-halves, :func:`refine_adaptive` (the default) and :func:`refine` the step after them.
+Names are loaded on first use, so ``import jaxdenoise`` (and the command line's ``--help``) does
+not import JAX.
 """
 
-from jaxdenoise import baselines, datasets, metrics, procedural, weights
-from jaxdenoise.io import load_mesh, save_mesh
-from jaxdenoise.noise import LEVELS, add_noise
-from jaxdenoise.refinement import refine, refine_adaptive
-from jaxdenoise.pipeline import DenoiseOptions, denoise, enable_compilation_cache, predict_normals
-from jaxdenoise.mesh import MeshError, PreparedMesh, prepare
-from jaxdenoise.unet import UNetConfig, init_params
-from jaxdenoise.vertex_update import multiscale_update, update_vertices
+from importlib import import_module
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "LEVELS",
-    "add_noise",
-    "baselines",
-    "datasets",
-    "load_mesh",
-    "metrics",
-    "procedural",
-    "save_mesh",
-    "DenoiseOptions",
-    "MeshError",
-    "PreparedMesh",
-    "UNetConfig",
-    "denoise",
-    "enable_compilation_cache",
-    "init_params",
-    "multiscale_update",
-    "predict_normals",
-    "refine",
-    "refine_adaptive",
-    "prepare",
-    "update_vertices",
-    "weights",
-]
+# public name -> module that defines it
+_EXPORTS = {
+    "denoise": "pipeline",
+    "DenoiseOptions": "pipeline",
+    "predict_normals": "pipeline",
+    "enable_compilation_cache": "pipeline",
+    "update_vertices": "vertex_update",
+    "multiscale_update": "vertex_update",
+    "refine": "refinement",
+    "refine_adaptive": "refinement",
+    "load_mesh": "io",
+    "save_mesh": "io",
+    "MeshError": "mesh",
+    "PreparedMesh": "mesh",
+    "prepare": "mesh",
+    "UNetConfig": "unet",
+    "init_params": "unet",
+    "load_model": "weights",
+    "save_model": "weights",
+    "add_noise": "noise",
+    "LEVELS": "noise",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        value = getattr(import_module(f"jaxdenoise.{_EXPORTS[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'jaxdenoise' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -58,14 +58,10 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
         help="meshes above this many faces are processed in overlapping patches, bounding memory (default: 120000)",
     )
     parser.add_argument(
-        "--frame-averaging", choices=("none", "signs", "random"), default=None,
-        help="average the network over orientations of its frame: one pass (none), the four sign choices of "
-        "its principal axes (signs: four passes; better on new meshes, worse on some CAD parts), or random "
-        "rotations (random: measured worse) (default: %s)"
-        % _defaults().frame_averaging,
+        "--frame-averaging", choices=("none", "signs"), default=None,
+        help="average the network over orientations of its frame: one pass (none), or the four sign choices "
+        "of its principal axes (signs: four passes) (default: %s)" % _defaults().frame_averaging,
     )
-    parser.add_argument("--rotations", type=int, default=None,
-                        help="how many orientations --frame-averaging random uses (default: %d)" % _defaults().frame_rotations)
     parser.add_argument(
         "--refinement", choices=_refinements(), default=None,
         help="after the vertex update, bilateral normal filtering and another vertex update, which smooths "
@@ -94,15 +90,11 @@ def _options(args):
         raise ValueError(f"--iterations must be >= 0, got {args.iterations}")
     if args.patch_faces is not None and args.patch_faces < 100:
         raise ValueError(f"--patch-faces must be at least 100, got {args.patch_faces}")
-    if args.rotations is not None and args.rotations < 1:
-        raise ValueError(f"--rotations must be at least 1, got {args.rotations}")
     changes = {}
     if args.iterations is not None:
         changes["iterations"] = args.iterations
     if args.patch_faces is not None:
         changes["patch_faces"] = args.patch_faces
-    if args.rotations is not None:
-        changes["frame_rotations"] = args.rotations
     if args.frame_averaging is not None:
         changes["frame_averaging"] = args.frame_averaging
     if args.refinement is not None:
@@ -111,11 +103,9 @@ def _options(args):
 
 
 def _model(args):
-    from jaxdenoise import pipeline, weights
+    from jaxdenoise import weights
 
-    if args.weights is not None:
-        return weights.load_model(args.weights)
-    return pipeline.resolve_model()
+    return weights.load(args.weights)
 
 
 def _denoise(args) -> int:
@@ -133,22 +123,10 @@ def _denoise(args) -> int:
 
 
 def _demo(args) -> int:
-    from jaxdenoise import io, metrics, noise, pipeline, procedural, render
+    # The one command that needs the evaluation modules (shapes, noise, scores), loaded only here.
+    from jaxdenoise import demo
 
-    options = _options(args)
-    params, config = _model(args)
-    _, clean = procedural.procedural_mesh("cad", n_faces=args.faces, seed=args.seed)
-    noisy = noise.add_noise(clean, "n2", seed=args.seed)
-    result = pipeline.denoise(noisy, params, config, options)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for name, m in (("clean", clean), ("noisy", noisy), ("denoised", result)):
-        io.save_mesh(m, args.out / f"{name}.ply")
-    picture = render.side_by_side(*(render.render(m.vertices, m.faces, 400) for m in (noisy, result, clean)))
-    render.write_png(args.out / "noisy-denoised-clean.png", picture)
-    before, after = metrics.mean_angular_error(noisy, clean), metrics.mean_angular_error(result, clean)
-    print(f"shape: {len(clean.faces)} faces; meshes and noisy-denoised-clean.png written to {args.out}/")
-    print(f"mean angular error of face normals: noisy {before:.2f} deg -> denoised {after:.2f} deg")
-    return 0
+    return demo.run(args.out, args.faces, args.seed, _options(args), *_model(args))
 
 
 def main(argv=None) -> int:

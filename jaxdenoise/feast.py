@@ -38,7 +38,6 @@ from __future__ import annotations
 from functools import partial
 from typing import Literal
 
-import flax.linen as nn
 import jax
 import jax.numpy as jnp
 
@@ -79,28 +78,28 @@ def he_std(d_in: int, m: int) -> float:
 
 
 def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper",
-                assignment_std: float = WEIGHT_STD, weight_std: float = WEIGHT_STD) -> dict:
+                weight_std: float = WEIGHT_STD) -> dict:
     """Layer parameters: weights ~ N(0, ``weight_std``) (0.05, as the reference), biases (``b``,
-    ``c``) ~ N(0, 0.01); the assignment weights ``u`` and ``v`` ~ N(0, ``assignment_std``), 0.05
-    as the reference.
+    ``c``) ~ N(0, 0.01), the assignment weights ``u`` and ``v`` ~ N(0, 0.05) (the reference's).
 
     Returns ``{"W": [M, D, E], "b": [E], "u": [D, M], "c": [M]}`` plus ``"v": [D, M]`` for the
     ``"paper"`` assignment.
     """
-    _check(assignment=assignment)
+    check_options(assignment=assignment)
     k_w, k_b, k_u, k_v, k_c = jax.random.split(key, 5)
     params = {
         "W": weight_std * jax.random.normal(k_w, (m, d_in, d_out), jnp.float32),
         "b": BIAS_STD * jax.random.normal(k_b, (d_out,), jnp.float32),
-        "u": assignment_std * jax.random.normal(k_u, (d_in, m), jnp.float32),
+        "u": WEIGHT_STD * jax.random.normal(k_u, (d_in, m), jnp.float32),
         "c": BIAS_STD * jax.random.normal(k_c, (m,), jnp.float32),
     }
     if assignment == "paper":
-        params["v"] = assignment_std * jax.random.normal(k_v, (d_in, m), jnp.float32)
+        params["v"] = WEIGHT_STD * jax.random.normal(k_v, (d_in, m), jnp.float32)
     return params
 
 
-def _check(assignment: str | None = None, layout: str | None = None) -> None:
+def check_options(assignment: str | None = None, layout: str | None = None) -> None:
+    """Refuses an unknown assignment or layout, naming the known ones."""
     if assignment is not None and assignment not in ASSIGNMENTS:
         raise ValueError(f"assignment must be one of {ASSIGNMENTS}, got {assignment!r}")
     if layout is not None and layout not in LAYOUTS:
@@ -217,7 +216,7 @@ def feast(
         ``"edges"`` picks between those two as ``"auto"`` does.
       checkpoint: recompute the per-edge part in backward instead of storing it.
     """
-    _check(assignment, layout)
+    check_options(assignment, layout)
     w = params["W"]
     m, d_in, d_out = w.shape
     if x.shape[-1] != d_in:
@@ -233,66 +232,3 @@ def feast(
     summed = (jax.checkpoint(summed_fn) if checkpoint else summed_fn)(params, x)
     y = summed * graph.inv_support[:, None] + params["b"]
     return jnp.where(graph.node_mask[:, None], y, 0.0)
-
-
-def feast_edge_inputs(
-    params: dict,
-    own: jnp.ndarray,
-    per_edge: jnp.ndarray,
-    graph: PaddedGraph,
-    *,
-    assignment: Assignment = "paper",
-    checkpoint: bool = True,
-) -> jnp.ndarray:
-    """FeaSt where each edge brings its own input: ``y_i = b + 1/|S_i| sum_j sum_m q_m(x_i, x_ij) W_m x_ij``.
-
-    ``x_ij = per_edge [n_edge_pad, D]`` is the sender of edge j -> i as the receiver sees it (in
-    its frame, :mod:`jaxdenoise.local_frame`) and ``x_i = own [n_node_pad, D]`` the receiver
-    itself; with ``x_ij = x_j`` and ``own = x`` this is :func:`feast`. Runs on the edge list
-    (``[n_edge, M, D]`` per layer: meant for the narrow first layer). Zero on padding rows.
-    """
-    _check(assignment)
-    w = params["W"]
-    m, d_in, d_out = w.shape
-    if own.shape[-1] != d_in or per_edge.shape[-1] != d_in:
-        raise ValueError(f"inputs have {own.shape[-1]} and {per_edge.shape[-1]} features, W expects {d_in}")
-    receivers = graph.receivers
-
-    def summed_fn(params, own, per_edge):
-        own_u = (own @ params["u"])[receivers]
-        if assignment == "paper":
-            logits = own_u + per_edge @ params["v"] + params["c"]
-        else:
-            logits = per_edge @ params["u"] - own_u + params["c"]
-        q = jax.nn.softmax(logits, axis=-1)
-        outer = (q[:, :, None] * per_edge[:, None, :]).reshape(per_edge.shape[0], -1)
-        aggregated = jax.ops.segment_sum(outer, receivers, num_segments=own.shape[0], indices_are_sorted=True)
-        return aggregated @ w.reshape(m * d_in, d_out)
-
-    summed = (jax.checkpoint(summed_fn) if checkpoint else summed_fn)(params, own, per_edge)
-    y = summed * graph.inv_support[:, None] + params["b"]
-    return jnp.where(graph.node_mask[:, None], y, 0.0)
-
-
-class FeaStConv(nn.Module):
-    """Flax wrapper of :func:`feast` with the same initialisation and parameter names."""
-
-    features: int
-    m: int = 9
-    assignment: Assignment = "paper"
-    layout: Layout = "auto"
-    checkpoint: bool = True
-
-    @nn.compact
-    def __call__(self, x: jnp.ndarray, graph: PaddedGraph) -> jnp.ndarray:
-        d_in = x.shape[-1]
-        normal = lambda std: nn.initializers.normal(stddev=std)  # noqa: E731
-        params = {
-            "W": self.param("W", normal(WEIGHT_STD), (self.m, d_in, self.features)),
-            "b": self.param("b", normal(BIAS_STD), (self.features,)),
-            "u": self.param("u", normal(WEIGHT_STD), (d_in, self.m)),
-            "c": self.param("c", normal(BIAS_STD), (self.m,)),
-        }
-        if self.assignment == "paper":
-            params["v"] = self.param("v", normal(WEIGHT_STD), (d_in, self.m))
-        return feast(params, x, graph, assignment=self.assignment, layout=self.layout, checkpoint=self.checkpoint)

@@ -1,13 +1,10 @@
 """A canonical frame per (sub)mesh: the principal axes of the face barycentres.
 
-The paper's network sees normals and barycentres in absolute coordinates and learns rotation
-invariance from a fresh random rotation per training step. On this hardware that is where
-training stalls: on one fixed 13k-face example, the network fits the normals to 3.4 degrees in
-500 steps without rotation, but stays at 9.4 degrees (a plain smoothing of the normals) when
-every step is rotated (experiments/checkpoints/README.md). Expressing the inputs in the
-principal-axis frame of the example and rotating the predicted normals back makes the network
-rotation-equivariant by construction, so the random rotations of training no longer have to
-be learnt (:attr:`jaxdenoise.unet.UNetConfig.frame`).
+The paper's network sees absolute coordinates and learns rotation invariance from a fresh random
+rotation per training step, which is slow to learn on small budgets (experiments/FINDINGS.md).
+Expressing the inputs in the principal-axis frame of the example and rotating the predicted
+normals back makes the network rotation-equivariant by construction
+(:attr:`jaxdenoise.unet.UNetConfig.frame`).
 
 The frame: eigenvectors of the covariance of the barycentres, largest variance first; each
 axis's sign makes the third moment of the coordinates along it non-negative, and the third axis
@@ -61,13 +58,10 @@ def sign_flip_of(rotation: jnp.ndarray) -> jnp.ndarray:
     return jnp.asarray(AXIS_SIGNS)[index]
 
 
-def to_frame(features: jnp.ndarray, axes: jnp.ndarray, extra_vectors: int = 0) -> jnp.ndarray:
-    """Normal (columns 0-2), barycentre (3-5) and ``extra_vectors`` more vectors (three columns
-    each from column 6, such as a prefiltered normal) of ``[n, >=6]`` features in the frame
-    ``axes``; any columns after those pass through."""
-    end = 6 + 3 * extra_vectors
-    vectors = [features[:, k:k + 3] @ axes.T for k in range(0, end, 3)]
-    return jnp.concatenate(vectors + [features[:, end:]], axis=1)
+def to_frame(features: jnp.ndarray, axes: jnp.ndarray) -> jnp.ndarray:
+    """Normal (columns 0-2) and barycentre (3-5) of ``[n, >=6]`` features in the frame ``axes``;
+    any columns after those pass through."""
+    return jnp.concatenate([features[:, 0:3] @ axes.T, features[:, 3:6] @ axes.T, features[:, 6:]], axis=1)
 
 
 def from_frame(vectors: jnp.ndarray, axes: jnp.ndarray) -> jnp.ndarray:

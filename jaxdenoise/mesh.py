@@ -70,6 +70,18 @@ def face_normals_and_areas(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.
     return normals, 0.5 * double_area
 
 
+def normal_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``[n]`` angle in degrees between matching rows of two ``[n, 3]`` arrays of unit normals.
+
+    ``atan2(|a x b|, a . b)`` is accurate near 0 and 180 degrees, where arccos of a rounded cosine
+    is not (identical normals give exactly 0). A zero normal (a degenerate face) gives 90.
+    """
+    sine = np.linalg.norm(np.cross(a, b), axis=1)
+    cosine = np.einsum("ij,ij->i", a, b)
+    degenerate = ~(np.any(a != 0, axis=1) & np.any(b != 0, axis=1))
+    return np.where(degenerate, 90.0, np.degrees(np.arctan2(sine, cosine)))
+
+
 def face_barycentres(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """``[n_face, 3]`` mean of each face's three corners."""
     return vertices[faces].mean(axis=1)

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.spatial
 import trimesh
 
-from jaxdenoise.mesh import MeshError, face_normals_and_areas
+from jaxdenoise.mesh import MeshError, face_normals_and_areas, normal_angles
 
 
 def as_arrays(mesh) -> tuple[np.ndarray, np.ndarray]:
@@ -57,13 +57,9 @@ def angular_errors(result, truth) -> np.ndarray:
 
 
 def angular_errors_of_normals(normals: np.ndarray, truth_normals: np.ndarray) -> np.ndarray:
-    """``[n]`` angle in degrees between matching rows of two ``[n, 3]`` arrays of unit normals."""
-    # atan2(|a x b|, a . b) is accurate near 0 and 180 degrees, where arccos of a rounded cosine
-    # is not (identical normals give exactly 0). A zero normal gives 90 degrees.
-    sine = np.linalg.norm(np.cross(normals, truth_normals), axis=1)
-    cosine = np.einsum("ij,ij->i", normals, truth_normals)
-    degenerate = ~(np.any(normals != 0, axis=1) & np.any(truth_normals != 0, axis=1))
-    return np.where(degenerate, 90.0, np.degrees(np.arctan2(sine, cosine)))
+    """``[n]`` angle in degrees between matching rows of two ``[n, 3]`` arrays of unit normals
+    (:func:`jaxdenoise.mesh.normal_angles`: a zero normal gives 90 degrees)."""
+    return normal_angles(normals, truth_normals)
 
 
 def crease_angles(normals: np.ndarray, senders: np.ndarray, receivers: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ so a ring costs time in proportion to the set, not to the mesh.
 
 from __future__ import annotations
 
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -31,11 +31,6 @@ class Patch(NamedTuple):
 
     face_ids: np.ndarray
     core_mask: np.ndarray
-
-    @property
-    def faces_idx(self) -> np.ndarray:
-        """Alias of :attr:`face_ids`."""
-        return self.face_ids
 
 
 def adjacency(graph: FacetGraph) -> sp.csr_matrix:
@@ -207,13 +202,3 @@ def submesh(vertices: np.ndarray, faces: np.ndarray, face_ids: np.ndarray) -> tu
     picked = np.asarray(faces)[np.asarray(face_ids)]
     vertex_ids, sub_faces = np.unique(picked, return_inverse=True)
     return np.asarray(vertices)[vertex_ids], sub_faces.reshape(picked.shape).astype(faces.dtype), vertex_ids
-
-
-def stitch(patches: Sequence[Patch], outputs: Sequence[np.ndarray], n_faces: int) -> np.ndarray:
-    """Assembles per-patch predictions ``outputs[p] [len(patches[p].face_ids), ...]`` into
-    ``[n_faces, ...]``, each face taken from the patch that owns it."""
-    first = np.asarray(outputs[0])
-    result = np.zeros((n_faces,) + first.shape[1:], dtype=first.dtype)
-    for patch, output in zip(patches, outputs):
-        result[patch.face_ids[patch.core_mask]] = np.asarray(output)[patch.core_mask]
-    return result

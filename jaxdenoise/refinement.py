@@ -1,5 +1,5 @@
 """Bilateral refinement of a denoised mesh: one round of bilateral normal filtering (Zheng et al.
-2011, the local scheme of :func:`jaxdenoise.baselines.bilateral_normals`) on the mesh that the
+2011, the local scheme of :func:`jaxdenoise.filtering.bilateral_normals`) on the mesh that the
 vertex update produced, then the vertex update again towards the filtered normals.
 
 This is a step after the paper's pipeline, not part of it. Why it is there: the network predicts
@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from jaxdenoise import baselines, facet_graph, mesh, metrics, vertex_update
+from jaxdenoise import facet_graph, filtering, mesh, vertex_update
 
 # sigma_spatial: x the mean distance between adjacent barycentres; sigma_range: on |n_i - n_j|;
 # vertex_iterations: of the second vertex update. Measured best on the training meshes
@@ -58,7 +58,7 @@ def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFIN
         relative to the mesh's own spacing); faces indexing missing vertices and used vertices
         with non-finite coordinates are refused (:func:`jaxdenoise.mesh.validate`).
       sigma_spatial, sigma_range, normal_iterations: the bilateral filter's
-        (:func:`jaxdenoise.baselines.bilateral_normals`).
+        (:func:`jaxdenoise.filtering.bilateral_normals`).
       vertex_iterations: iterations of the vertex update towards the filtered normals.
       graph: the mesh's extended facet graph, where the caller has it already.
     """
@@ -71,7 +71,7 @@ def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFIN
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces)
     mesh.validate(vertices, faces)
-    normals = baselines.bilateral_normals(vertices, faces, sigma_spatial, sigma_range, normal_iterations, graph=graph)
+    normals = filtering.bilateral_normals(vertices, faces, sigma_spatial, sigma_range, normal_iterations, graph=graph)
     return vertex_update.update_vertices(vertices, faces, normals, iterations=int(vertex_iterations))
 
 
@@ -87,7 +87,7 @@ def flat_share(vertices: np.ndarray, faces: np.ndarray) -> float:
         return 0.0
     normals = mesh.face_normals_and_areas(vertices, faces)[0]
     # A zero (degenerate) normal is 90 degrees from any other here, so it never counts as flat.
-    angles = metrics.angular_errors_of_normals(normals[pairs.senders], normals[pairs.receivers])
+    angles = mesh.normal_angles(normals[pairs.senders], normals[pairs.receivers])
     return float(np.mean(angles < FLAT_ANGLE))
 
 
@@ -105,3 +105,15 @@ def refine_adaptive(vertices: np.ndarray, faces: np.ndarray, graph=None) -> np.n
     if setting is None:  # the benchmark may choose no refinement for one side
         return np.array(vertices, dtype=np.float64)
     return refine(vertices, faces, graph=graph, **setting)
+
+
+def run(refinement: str, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """The refinement named ``refinement`` (one of :data:`REFINEMENTS`) of the mesh after the
+    vertex update; ``"none"`` returns the vertices as they are (the paper's pipeline)."""
+    if refinement == "bilateral":
+        return refine(vertices, faces, **REFINEMENT)
+    if refinement == "adaptive":
+        return refine_adaptive(vertices, faces)
+    if refinement == "none":
+        return np.asarray(vertices, dtype=np.float64)
+    raise ValueError(f"refinement must be one of {REFINEMENTS}, got {refinement!r}")

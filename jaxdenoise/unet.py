@@ -25,14 +25,19 @@ import jax.numpy as jnp
 
 from jaxdenoise import feast as fst
 from jaxdenoise import frame as frames
-from jaxdenoise import local_frame
 from jaxdenoise.graph import Hierarchy, PaddedGraph
 
 N_LEVELS = 3
-FRAMES = frames.FRAMES + ("local",)
-PREFILTERS = ("none", "bilateral")
+FRAMES = frames.FRAMES
 WEIGHT_INITS = ("reference", "he")
 COARSE_HEADS = ("direct", "residual")
+
+
+# Fields of older model files and checkpoints that no longer exist, with the one value under which
+# the network computed what it computes now; the research that used other values is in
+# experiments/FINDINGS.md ("Archived").
+RETIRED_FIELDS = {"frame_rings": 1, "assignment_init_std": fst.WEIGHT_STD, "barycentre_features": True,
+                  "prefilter": "none"}
 
 
 @dataclass(frozen=True)
@@ -43,86 +48,27 @@ class UNetConfig:
       m: FeaSt weight matrices per convolution (paper 6.1: 9).
       widths: feature widths of levels 0, 1, 2 (32, 64, 128).
       head_width: hidden width of the per-face dense head (1024).
-      in_features: input width; 6 for ``[normal, barycentre]`` (7 with a boundary flag, paper 7.3.1).
-      assignment: FeaSt assignment, ``"paper"`` (eq. 2) or ``"translation_invariant"``.
-      layout: FeaSt layout (:data:`jaxdenoise.feast.LAYOUTS`), ``"auto"`` by default; ``"edges"`` is
-        the edge-list form kept for comparison.
-      multi_scale: add dense heads at levels 1 and 2 (paper 6.5); :func:`apply` then returns the
+      in_features: input width; 6 for ``[normal, barycentre]``.
+      assignment: FeaSt assignment, ``"paper"`` (eq. 2) or ``"translation_invariant"`` (FeaStNet).
+      layout: FeaSt layout (:data:`jaxdenoise.feast.LAYOUTS`); ``"auto"`` picks by layer shape.
+      multi_scale: dense heads at levels 1 and 2 too (paper 6.5); :func:`apply` then returns the
         normals of every level, finest first.
       negative_slope: leaky ReLU slope (0.1).
       checkpoint: recompute each convolution's per-edge work in backward (less memory).
       frame: ``"none"`` (the paper: absolute coordinates) or ``"principal_axes"``: inputs are
         expressed in the principal-axis frame of the barycentres and the normals rotated back
-        (:mod:`jaxdenoise.frame`), which makes the network rotation-equivariant by construction;
-        or ``"local"``: the first convolution sees each neighbour in the frame of the face it is
-        aggregated into (:mod:`jaxdenoise.local_frame`), so every crease arrives in the same
-        orientation, and each face's normal is rotated back from its frame (not multi-scale).
-      frame_rings: with ``frame="local"``, how many one-ring sums of the noisy normals make each
-        face's third axis (1: its neighbourhood's mean). At He initialisation one ring helped at
-        n1 and hurt at n2/n3 (``benchmarks/results/quality_he_local_frame.json``); a wider mean
-        tilts less with the noise, so neighbouring frames agree better. Two rings (config
-        ``he_local_frame2``) took away both the n2/n3 penalty and the n1 gain, ending where the
-        principal-axis frame does, and were 0.9-3.6 degrees worse than one ring next to creases
-        (``quality_he_local_frame2.json``, ``clean_input_he_local_frame2.json``).
-      head_sees_normal: the level-0 head also gets each face's own input normal (a deviation from
-        the paper, off by default). A FeaSt convolution averages over the face's whole
-        neighbourhood (about 13 faces, the face itself among them), so otherwise a face's own
-        normal reaches the head only mixed with its neighbours'. On its own it did not lower
-        the training loss (``benchmarks/results/head_normal_vs_stage2.json``).
-      assignment_init_std: the spread of the FeaSt assignment weights ``u`` and ``v`` at
-        initialisation (the reference: 0.05). At 0.05 the softmax over the M weights starts
-        nearly uniform, and in the models trained here it stayed so (the largest of the 9
-        weights averages 0.17 on an edge of the first layer after 11,000 steps, uniform being
-        0.11): every convolution is then close to a plain mean over the neighbourhood, which
-        blurs sharp edges. A larger spread starts the assignment discriminative and keeps it so,
-        but trained from scratch it lowered the loss only slightly
-        (``benchmarks/results/assignment_spread_vs_paper.json``).
-      barycentre_features: whether the convolutions see each face's barycentre (the paper: yes).
-        False zeroes those three inputs after the frame is taken (which still uses them, as do
-        the coarsening and the vertex update), so the network sees normals only and cannot tie a
-        normal to a place on the training shapes.
-      prefilter: ``"none"`` (the paper) or ``"bilateral"``: each face's input also holds its
-        normal after bilateral normal filtering of the noisy mesh at fixed parameters
-        (:data:`jaxdenoise.pipeline.BILATERAL_PREFILTER`), as CNR (Wang et al. 2016) feeds its
-        regressor filtered normals; ``in_features`` is then 9. Why: the networks trained here
-        without it stay, to within 2-3 degrees, a one- or two-pass mean of the noisy normals
-        (``benchmarks/results/mean_filter.json``), which tuned bilateral filtering beats on
-        every CAD mesh.
+        (:mod:`jaxdenoise.frame`), so the network is rotation-equivariant by construction.
+      head_sees_normal: the level-0 head also gets each face's own input normal (not in the
+        paper): a FeaSt layer only sees a face's normal mixed with its neighbours'.
       weight_init: ``"reference"`` (every weight ~ N(0, 0.05), the authors') or ``"he"``: each
-        layer's weights scaled to its width (:func:`jaxdenoise.feast.he_std`; dense layers
-        N(0, 2 / d_in), the output layer N(0, 1 / d_in)), so that the signal keeps its size
-        down the U-Net. At 0.05 the first FeaSt layer already shrinks the signal about thirtyfold
-        (RMS 0.42 in, 0.013 out: the size of its N(0, 0.01) biases), every later layer's output
-        stays at that bias level, and at initialisation the coarse levels' gradients are 1e-6 to
-        1e-4 of the first layer's (``benchmarks/results/signal.json``).
-      coarse_heads: how the multi-scale heads of levels 1 and 2 give their normals: ``"direct"``
-        (the paper: each head's output, normalised) or ``"residual"``: the normalised mean of the
-        finer level's normals over the cluster plus the head's output, the head's last layer
-        starting at zero. Why: a fresh direct head starts from random normals, and eq. 10 spends
-        80 + 20 of its 120 iterations on them; the residual heads start exactly at the pooled
-        fine normals, a known start, and only learn a correction. On the CPU-sized unregistered
-        run they end nearer the surface than direct heads (2.84 against 3.60 x 1e-3 of the
-        diagonal), but still behind the single-scale update (1.67), which the pooled start
-        already was (2.61; ``benchmarks/results/multiscale_start.json``).
-      filter_blend: 0 (the paper: the head gives the whole normal) or K >= 1: the level-0 head
-        also gives K + 1 weights per face, and its normal becomes the normalised sum of its own
-        output and those weights times the face's noisy normal and its 1, ..., K-pass
-        neighbourhood means (:func:`neighbourhood_means`). Why: the networks trained here stay
-        behind the best k-pass mean of the noisy normals on smooth and detailed meshes, even on
-        the meshes they were trained on and after 600 more steps on two of them alone (ratio
-        1.06-1.22, ``benchmarks/results/fit_capacity.json``): a wide mean is hard for the U-Net
-        to build from its features, and trivial to offer it. The blend weights start at zero, so
-        a network trained without them starts from exactly its old output. With K = 4 the same
-        600 steps end at 0.96-1.00 (``fit_capacity_blend4.json``); 3,000 steps of the bundled
-        model with it on all the training meshes (config ``he_blend``) lowered every split's
-        ratio, but not the test bars on average (``quality_he_blend.md``).
-      blend_bilateral: with ``filter_blend``, B >= 1 more blend bases: the face's normal after
-        1, ..., B passes of bilateral normal filtering (:func:`bilateral_passes`, at
-        :data:`BLEND_BILATERAL`), appended after the means with zero weights, so a network trained
-        without them starts from exactly its old output. Why: a mean blurs a crease, and the
-        blending networks still round sharp edges (sharp_sphere 8.77-8.83 against the plain
-        network's 8.42, ``quality_he_blend2.md``); bilateral filtering keeps them, and offered as a
-        basis the head can take it where it does better, face by face.
+        layer scaled to its width, so the signal keeps its size down the U-Net.
+      coarse_heads: ``"direct"`` (the paper) or ``"residual"``: each coarse head corrects the
+        pooled normals of the level above, starting at zero, so eq. 10 starts from known normals.
+      filter_blend: 0 (the paper) or K >= 1: the level-0 head also adds a learned per-face blend
+        of the face's noisy normal and its 1..K-pass neighbourhood means (not in the paper; the
+        blend weights start at zero, so a network trained without them keeps its output).
+      blend_bilateral: with ``filter_blend``, B more blend bases: the normal after 1..B passes of
+        bilateral normal filtering (:func:`bilateral_passes`), which keeps the creases a mean blurs.
     """
 
     m: int = 9
@@ -135,11 +81,7 @@ class UNetConfig:
     negative_slope: float = 0.1
     checkpoint: bool = True
     frame: str = "none"
-    frame_rings: int = 1
     head_sees_normal: bool = False
-    assignment_init_std: float = fst.WEIGHT_STD
-    barycentre_features: bool = True
-    prefilter: str = "none"
     weight_init: str = "reference"
     coarse_heads: str = "direct"
     filter_blend: int = 0
@@ -148,41 +90,22 @@ class UNetConfig:
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
             raise ValueError(f"widths needs {N_LEVELS} entries, got {self.widths}")
-        if not self.assignment_init_std >= 0:
-            raise ValueError(f"assignment_init_std must be >= 0, got {self.assignment_init_std}")
+        if self.in_features < 6:
+            raise ValueError(f"in_features must be at least 6 (normal and barycentre), got {self.in_features}")
         if self.frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
         if self.weight_init not in WEIGHT_INITS:
             raise ValueError(f"weight_init must be one of {WEIGHT_INITS}, got {self.weight_init!r}")
         if self.coarse_heads not in COARSE_HEADS:
             raise ValueError(f"coarse_heads must be one of {COARSE_HEADS}, got {self.coarse_heads!r}")
-        if self.prefilter not in PREFILTERS:
-            raise ValueError(f"prefilter must be one of {PREFILTERS}, got {self.prefilter!r}")
-        if self.in_features < 6 + 3 * self.extra_vectors:
-            raise ValueError(f"prefilter={self.prefilter!r} adds {3 * self.extra_vectors} inputs to the 6 of "
-                             f"[normal, barycentre]: in_features must be at least {6 + 3 * self.extra_vectors}, "
-                             f"got {self.in_features}")
-        if self.frame_rings < 1:
-            raise ValueError(f"frame_rings must be at least 1, got {self.frame_rings}")
-        if isinstance(self.filter_blend, bool) or not isinstance(self.filter_blend, int) or self.filter_blend < 0:
-            raise ValueError(f"filter_blend must be 0 (off) or a whole number of passes >= 1, got {self.filter_blend!r}")
-        if isinstance(self.blend_bilateral, bool) or not isinstance(self.blend_bilateral, int) or self.blend_bilateral < 0:
-            raise ValueError(f"blend_bilateral must be 0 (off) or a whole number of passes >= 1, "
-                             f"got {self.blend_bilateral!r}")
+        for name in ("filter_blend", "blend_bilateral"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"{name} must be 0 (off) or a whole number of passes >= 1, got {value!r}")
         if self.blend_bilateral and not self.filter_blend:
             raise ValueError(f"blend_bilateral={self.blend_bilateral} adds bases to the blend of filter_blend, "
                              f"which is off (0): set filter_blend >= 1 too")
-        if self.filter_blend and self.frame == "local":
-            raise ValueError("filter_blend blends normals in the input's coordinates, and frame='local' gives each face "
-                             "its own: use frame 'none' or 'principal_axes' with it")
-        if self.frame == "local" and self.multi_scale:
-            raise ValueError("frame='local' gives the faces frames, not the coarse clusters: no multi_scale with it")
-        fst._check(self.assignment, self.layout)
-
-    @property
-    def extra_vectors(self) -> int:
-        """Vector inputs after ``[normal, barycentre]`` (three columns each, rotated with them)."""
-        return 0 if self.prefilter == "none" else 1
+        fst.check_options(self.assignment, self.layout)
 
     @property
     def blend_bases(self) -> int:
@@ -192,6 +115,26 @@ class UNetConfig:
 
     def replace(self, **changes) -> "UNetConfig":
         return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        """JSON-able fields (tuples as lists)."""
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, fields: dict, source: str = "config") -> "UNetConfig":
+        """The config of a saved dict; retired fields (:data:`RETIRED_FIELDS`) are accepted only at
+        the value under which they change nothing, so an old file is read exactly or refused."""
+        fields = dict(fields)
+        for name, neutral in RETIRED_FIELDS.items():
+            if name in fields and fields.pop(name) != neutral:
+                raise ValueError(f"{source} uses the retired network option {name}; it is archived "
+                                 f"(experiments/FINDINGS.md) and this version cannot run it")
+        if "widths" in fields:
+            fields["widths"] = tuple(int(w) for w in fields["widths"])
+        unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(cls)})
+        if unknown:
+            raise ValueError(f"{source} has unknown network options: {', '.join(unknown)}")
+        return cls(**fields)
 
 
 def conv_shapes(config: UNetConfig) -> dict[str, tuple[int, int]]:
@@ -244,7 +187,7 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     he = config.weight_init == "he"
     for k, (name, (d_in, d_out)) in zip(keys, convs.items()):
         std = fst.he_std(d_in, config.m) if he else fst.WEIGHT_STD
-        params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment, config.assignment_init_std, std)
+        params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment, weight_std=std)
     head_keys = keys[len(convs):]
     for i, (name, d_in) in enumerate(heads.items()):
         params[name] = {
@@ -295,9 +238,8 @@ def neighbourhood_means(normals: jnp.ndarray, graph: PaddedGraph, passes: int) -
     return jnp.stack(out, axis=1)
 
 
-# The bilateral passes of UNetConfig.blend_bilateral: the spatial and range deviations that
-# bench_baselines tuned for n2 (and nearly so for n1 and n3) on the training meshes
-# (benchmarks/results/baselines.md); jaxdenoise.pipeline.BILATERAL_PREFILTER uses them too.
+# The bilateral passes of UNetConfig.blend_bilateral: the spatial and range deviations that the
+# bilateral baseline was tuned to at n2 on the training meshes (benchmarks/results/baselines.json).
 BLEND_BILATERAL = dict(sigma_spatial=1.0, sigma_range=0.6)
 
 
@@ -353,12 +295,6 @@ def _head(params, x, slope, bases=None):
     return unit(_head_output(params, x, slope, bases))
 
 
-def level0_head(head_params: dict, inputs: jnp.ndarray, config: "UNetConfig", bases: jnp.ndarray | None = None) -> jnp.ndarray:
-    """``[k, 3]`` unit normals of the level-0 head from what :func:`apply` gives it
-    (``head_taps``), in the frame the network works in."""
-    return _head(head_params, inputs, config.negative_slope, bases)
-
-
 def mean_pool_normals(normals: jnp.ndarray, cluster: jnp.ndarray, coarse: PaddedGraph) -> jnp.ndarray:
     """``[n_fine_pad, 3] -> [n_coarse_pad, 3]``: the normalised mean of each cluster's normals
     (padding rows are zero, so they add nothing); zero on padding nodes."""
@@ -372,9 +308,7 @@ def apply(
     hierarchy: Hierarchy,
     config: UNetConfig = UNetConfig(),
     rows: jnp.ndarray | None = None,
-    taps: dict | None = None,
     frame_rotation: jnp.ndarray | None = None,
-    head_taps: dict | None = None,
 ):
     """Denoised unit normals.
 
@@ -385,18 +319,9 @@ def apply(
       config: static options.
       rows: optional ``[k]`` int32 level-0 rows; the head then runs on those rows only (training
         on sampled faces) and the result is ``[k, 3]``. Ignored for the coarse heads.
-      taps: a dict that receives every convolution's output by name (for diagnostics such as
-        ``benchmarks/bench_signal.py``; outside jit).
-      frame_rotation: optional ``[3, 3]`` rotation. The network then works in the frame
-        ``frame_rotation @ axes`` (``axes``: the principal axes, or the identity with
-        ``frame="none"``) and rotates its normals back. For test-time rotation averaging
-        (:attr:`jaxdenoise.pipeline.DenoiseOptions.frame_averaging`); not with ``frame="local"``,
-        whose per-face frames already remove any global rotation.
-      head_taps: a dict that receives what the level-0 head sees, on every row: ``"inputs"``
-        ``[n_node_pad, d]``, ``"bases"`` (what it blends, or None) and ``"axes"`` (the frame its
-        output is in, or None), so that the head can be refitted alone on a frozen U-Net
-        (``benchmarks/bench_head_refit.py``). With ``frame="principal_axes"`` the head's output
-        is in the frame: ``frames.from_frame`` of it is the normal.
+      frame_rotation: optional ``[3, 3]`` rotation: the network then works in the frame
+        ``frame_rotation @ axes`` and rotates its normals back (test-time frame averaging, and
+        training in every sign choice of the principal axes).
 
     Returns:
       ``[n_node_pad, 3]`` (or ``[k, 3]``) unit normals, zero on padding rows; with
@@ -412,52 +337,32 @@ def apply(
         )
 
     act = lambda x: jax.nn.leaky_relu(x, slope)  # noqa: E731
-    rotation = None
-    if frame_rotation is not None and config.frame == "local":
-        raise ValueError("frame_rotation rotates one frame for the whole mesh; frame='local' has one per face")
     axes = frames.principal_axes(features[:, 3:6], g0.node_mask) if config.frame == "principal_axes" else None
     if frame_rotation is not None:
         axes = frame_rotation if axes is None else frame_rotation @ axes
     if axes is not None:
-        features = frames.to_frame(features, axes, config.extra_vectors)
+        features = frames.to_frame(features, axes)
         back = lambda normals: frames.from_frame(normals, axes)  # noqa: E731
     else:
         back = lambda normals: normals  # noqa: E731
-    # The noisy normals in the frame the network works in, so the blend is there too; taken
-    # before barycentre_features=False zeroes the barycentres, which the bilateral passes need.
+    # The noisy normals in the frame the network works in, so the blend is there too.
     bases = blending_normals(features, g0, config) if config.filter_blend else None
-    if config.frame == "local":
-        rotation = local_frame.local_frames(features, g0, config.frame_rings)
-        features, per_edge = local_frame.edge_features(features, g0, rotation, config.extra_vectors)
-        if not config.barycentre_features:
-            per_edge = per_edge.at[:, 3:6].set(0.0)
-        skip0 = act(fst.feast_edge_inputs(params["down0"], features, per_edge, g0, assignment=config.assignment,
-                                          checkpoint=config.checkpoint))
-    else:
-        if not config.barycentre_features:
-            features = features.at[:, 3:6].set(0.0)
-        skip0 = act(conv("down0", features, g0))
-    taps = {} if taps is None else taps
-    taps["down0"] = skip0
-    taps["down1"] = skip1 = act(conv("down1", max_pool(skip0, c0, g1), g1))
-    taps["bottom0"] = x2 = act(conv("bottom0", max_pool(skip1, c1, g2), g2))
-    taps["bottom1"] = x2 = act(conv("bottom1", x2, g2))
-    taps["up1"] = x1 = conv("up1", unpool(x2, c1, g1), g1)
-    taps["fuse1"] = x1 = act(conv("fuse1", jnp.concatenate([x1, skip1], axis=-1), g1))
-    taps["up0"] = x0 = conv("up0", unpool(x1, c0, g0), g0)
-    taps["fuse0"] = x0 = act(conv("fuse0", jnp.concatenate([x0, skip0], axis=-1), g0))
+    skip0 = act(conv("down0", features, g0))
+    skip1 = act(conv("down1", max_pool(skip0, c0, g1), g1))
+    x2 = act(conv("bottom0", max_pool(skip1, c1, g2), g2))
+    x2 = act(conv("bottom1", x2, g2))
+    x1 = conv("up1", unpool(x2, c1, g1), g1)
+    x1 = act(conv("fuse1", jnp.concatenate([x1, skip1], axis=-1), g1))
+    x0 = conv("up0", unpool(x1, c0, g0), g0)
+    x0 = act(conv("fuse0", jnp.concatenate([x0, skip0], axis=-1), g0))
 
     if config.head_sees_normal:  # appended last, so a head trained without it is the first rows
         x0 = jnp.concatenate([x0, features[:, :3]], axis=-1)
-    if head_taps is not None:
-        head_taps.update(inputs=x0, bases=bases, axes=axes)
     if rows is None:
         normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope, bases), 0.0)
     else:
         bases = None if bases is None else bases[rows]
         normals0 = jnp.where(g0.node_mask[rows][:, None], _head(params["head0"], x0[rows], slope, bases), 0.0)
-    if rotation is not None:  # from each face's frame back to the input's coordinates
-        normals0 = local_frame.to_world(normals0, rotation if rows is None else rotation[rows])
     if not config.multi_scale:
         return back(normals0)
     if config.coarse_heads == "direct":

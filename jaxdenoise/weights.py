@@ -1,14 +1,15 @@
-"""Trained weights: one msgpack file holding the parameters and the network configuration.
+"""Model files: one msgpack file holding the parameters and the network configuration.
 
 A model file is a flax-msgpack dict ``{"format": 1, "config": {UNetConfig fields},
 "params": {...}}`` (no pickle), so the configuration travels with the weights and a file can
-never be applied to a network of another shape. Weights bundled with the package live in
-``jaxdenoise/weights/model.msgpack`` and are found with :mod:`importlib.resources`.
+never be applied to a network of another shape. :func:`save_model` is the one writer. The
+weights bundled with the package live in ``jaxdenoise/weights/model.msgpack`` and are found with
+:mod:`importlib.resources`.
 """
 
 from __future__ import annotations
 
-import dataclasses
+import hashlib
 import os
 from importlib import resources
 from pathlib import Path
@@ -27,9 +28,7 @@ class WeightsError(ValueError):
 
 
 def model_to_bytes(params, config: UNetConfig) -> bytes:
-    fields = {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(config).items()}
-    params = _to_numpy(params)
-    return serialization.msgpack_serialize({"format": FORMAT, "config": fields, "params": params})
+    return serialization.msgpack_serialize({"format": FORMAT, "config": config.to_dict(), "params": _to_numpy(params)})
 
 
 def model_from_bytes(data: bytes, source: str = "weights") -> tuple[dict, UNetConfig]:
@@ -39,16 +38,15 @@ def model_from_bytes(data: bytes, source: str = "weights") -> tuple[dict, UNetCo
         raise WeightsError(f"{source} is not a jaxdenoise model file ({type(error).__name__}: {error})") from None
     if not isinstance(payload, dict) or payload.get("format") != FORMAT or "params" not in payload:
         raise WeightsError(f"{source} is not a jaxdenoise model file (format {FORMAT} expected)")
-    fields = dict(payload["config"])
-    fields["widths"] = tuple(int(w) for w in fields["widths"])
     try:
-        config = UNetConfig(**fields)
-    except TypeError as error:
-        raise WeightsError(f"{source} has an unknown network configuration: {error}") from None
+        config = UNetConfig.from_dict(payload["config"], source)
+    except (TypeError, ValueError) as error:
+        raise WeightsError(f"{source} has a network configuration this version cannot run: {error}") from None
     return payload["params"], config
 
 
 def save_model(path: str | os.PathLike, params, config: UNetConfig) -> Path:
+    """Writes a model file atomically (a run killed mid-write leaves the old file intact)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
@@ -64,12 +62,46 @@ def load_model(path: str | os.PathLike) -> tuple[dict, UNetConfig]:
     return model_from_bytes(path.read_bytes(), str(path))
 
 
+def bundled_bytes() -> bytes | None:
+    """The bytes of the model file shipped inside the package, or None where none is shipped."""
+    resource = resources.files("jaxdenoise").joinpath("weights", BUNDLED)
+    return resource.read_bytes() if resource.is_file() else None
+
+
 def bundled_model() -> tuple[dict, UNetConfig] | None:
     """The weights shipped inside the package, or None where this version ships none."""
-    resource = resources.files("jaxdenoise").joinpath("weights", BUNDLED)
-    if not resource.is_file():
-        return None
-    return model_from_bytes(resource.read_bytes(), f"the bundled {BUNDLED}")
+    data = bundled_bytes()
+    return None if data is None else model_from_bytes(data, f"the bundled {BUNDLED}")
+
+
+def load(path: str | os.PathLike | None = None) -> tuple[dict, UNetConfig]:
+    """``(params, config)`` of the model file at ``path``, or of the bundled model (``path`` None)."""
+    if path is not None:
+        return load_model(path)
+    bundled = bundled_model()
+    if bundled is None:
+        raise WeightsError(
+            "no trained weights are bundled with this version of jaxdenoise: pass a model file "
+            "(jaxdenoise.weights.load_model(path)), or for an untrained network "
+            "jaxdenoise.unet.init_params(jax.random.key(0), jaxdenoise.unet.UNetConfig())"
+        )
+    return bundled
+
+
+def resolve(params=None, config: UNetConfig | None = None) -> tuple[dict, UNetConfig]:
+    """``(params, config)``: the caller's (``config`` defaulting to ``UNetConfig()``), else the
+    bundled model's."""
+    if params is not None:
+        return params, (UNetConfig() if config is None else config)
+    return load()
+
+
+def sha256(path: str | os.PathLike | None = None) -> str:
+    """The SHA-256 of the file at ``path``, or of the bundled model file (``path`` None)."""
+    data = Path(path).read_bytes() if path is not None else bundled_bytes()
+    if data is None:
+        raise WeightsError("no model file is bundled with this version of jaxdenoise")
+    return hashlib.sha256(data).hexdigest()
 
 
 def _to_numpy(tree):

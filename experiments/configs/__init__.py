@@ -1,17 +1,28 @@
-"""Experiment configurations: ``test`` (seconds, for the test suite), ``default`` (the CPU-sized
-run of ``python -m experiments.synthetic``, under 15 minutes on 2 cores) and ``paper`` (the
-reference's training setting on the CNR training meshes)."""
+"""Experiment configurations, one module each in this folder, each with a ``get_config()``:
+
+    test          seconds, for the test suite
+    default       the CPU-sized run of ``python -m experiments.synthetic`` (minutes on 2 cores)
+    paper         the reference's training setting on the CNR training meshes
+    bundled       the network bundled with the package and the stages that trained it
+    unregistered  the CPU-sized run of ``python -m experiments.unregistered``
+
+Any field can be changed from the command line with ``--set PATH=VALUE`` (frozen dataclasses,
+e.g. ``--set train.steps=100 --set train.network.frame=none``); :func:`override` applies them.
+"""
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
 import importlib
+import pkgutil
+import types
+import typing
 from dataclasses import dataclass
+from pathlib import Path
 
-from jaxdenoise.train import TrainConfig
+from jaxdenoise.training import TrainConfig
 
-NAMES = ("test", "default", "paper", "shipped", "head_normal", "sharp", "assignment_paper", "assignment_spread", "assignment_ti", "normals_only", "local_frame", "bilateral_local", "he_init", "accumulate4", "he_cosine", "he_long", "unregistered_he", "unregistered_residual", "he_long2", "unregistered_smooth", "he_long3", "he_local_frame", "he_local_frame2", "he_long4", "he_long5", "he_blend", "he_blend2", "he_blend3", "he_blend4", "he_signs", "he_signs2", "he_signs3", "unregistered_short")
 
 
 @dataclass(frozen=True)
@@ -61,11 +72,61 @@ class ExperimentConfig:
         return dataclasses.replace(self, train=self.train.replace(**changes))
 
 
+def names() -> list[str]:
+    """The configurations in this folder."""
+    return sorted(m.name for m in pkgutil.iter_modules([str(Path(__file__).parent)]) if not m.name.startswith("_"))
+
+
 def get_config(name: str) -> ExperimentConfig:
     """The configuration of ``experiments/configs/NAME.py``."""
-    if name not in NAMES:
-        raise ValueError(f"unknown configuration {name!r}; expected one of {', '.join(NAMES)}")
+    if name not in names():
+        raise ValueError(f"unknown configuration {name!r}; expected one of {', '.join(names())}")
     return importlib.import_module(f"experiments.configs.{name}").get_config()
+
+
+def _parse(text: str, kind, current, path: str):
+    """``text`` as a value of the field's annotated type ``kind`` (``current`` breaks ties)."""
+    origin = typing.get_origin(kind)
+    if origin in (typing.Union, types.UnionType):
+        options = [k for k in typing.get_args(kind) if k is not type(None)]
+        if text.lower() == "none":
+            return None
+        return _parse(text, options[0], current, path)
+    if origin is tuple or kind is tuple:
+        item = (typing.get_args(kind) or (str,))[0]
+        return tuple(_parse(part.strip(), item, None, path) for part in text.split(",") if part.strip())
+    try:
+        if kind is bool:
+            if text.lower() not in ("true", "false", "1", "0"):
+                raise ValueError(text)
+            return text.lower() in ("true", "1")
+        if kind in (int, float, str):
+            return kind(text)
+    except ValueError:
+        raise ValueError(f"--set {path}={text}: not a {kind.__name__}") from None
+    raise ValueError(f"--set {path}: a {kind} cannot be set from the command line")
+
+
+def override(config, assignment: str):
+    """``config`` (a frozen dataclass) with one ``PATH=VALUE`` applied, ``PATH`` a dotted field
+    path such as ``train.network.frame``; the value is parsed as the field's type."""
+    path, sep, text = assignment.partition("=")
+    if not sep:
+        raise ValueError(f"--set needs PATH=VALUE, got {assignment!r}")
+    head, _, rest = path.strip().partition(".")
+    fields = {f.name: f for f in dataclasses.fields(config)}
+    if head not in fields:
+        raise ValueError(f"--set {path}: {type(config).__name__} has no field {head!r} "
+                         f"(fields: {', '.join(fields)})")
+    current = getattr(config, head)
+    if rest:
+        if not dataclasses.is_dataclass(current):
+            raise ValueError(f"--set {path}: {head} is not a group of fields")
+        value = override(current, f"{rest}={text}")
+    else:
+        kind = typing.get_type_hints(type(config))[head]
+        value = _parse(text.strip(), kind, current, path)
+    return dataclasses.replace(config, **{head: value})
 
 
 def multiscale_schedules(text: str) -> list[tuple[int, int, int]]:
@@ -86,12 +147,15 @@ def multiscale_schedules(text: str) -> list[tuple[int, int, int]]:
 
 def add_common_arguments(parser, workdir: str) -> None:
     """The options every experiment program takes: configuration, data, work folder, overrides."""
-    parser.add_argument("--config", choices=NAMES, default="default")
+    parser.add_argument("--config", choices=names(), default="default")
     parser.add_argument("--data", help="a CNR-layout folder (e.g. ../shared/meshes/synthetic); default: procedural")
     parser.add_argument("--procedural", action="store_true", help="procedural shapes even where the config names data")
     parser.add_argument("--workdir", default=workdir)
     parser.add_argument("--steps", type=int, help="override the number of training steps (of each network)")
     parser.add_argument("--levels", nargs="+", help="test noise levels (e.g. n2)")
+    parser.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                        help="change any field of the configuration, e.g. train.steps=100 or "
+                             "train.network.frame=none (repeatable)")
 
 
 def config_from_arguments(args) -> ExperimentConfig:
@@ -105,4 +169,6 @@ def config_from_arguments(args) -> ExperimentConfig:
         config = config.replace_train(steps=args.steps)
     if args.levels:
         config = config.replace(test_levels=tuple(args.levels))
+    for assignment in args.set:
+        config = override(config, assignment)
     return config

@@ -7,7 +7,7 @@ one padded shape (one compile) serves almost every step. 600 steps then take abo
 leaving the rest for the baselines' tuning and the evaluation of 6 test meshes at 3 levels.
 """
 
-from jaxdenoise.train import TrainConfig
+from jaxdenoise.training import TrainConfig
 
 from experiments.configs import ExperimentConfig
 

@@ -5,7 +5,7 @@ Needs ``--data`` (default: ``../shared/meshes/synthetic``); about 6 hours on a 2
 measured ~1 s per step (benchmarks/results/train.json), minutes on a GPU.
 """
 
-from jaxdenoise.train import TrainConfig
+from jaxdenoise.training import TrainConfig
 
 from experiments.configs import ExperimentConfig
 

@@ -1,6 +1,6 @@
 """A tiny configuration for the test suite: every stage runs, in seconds (no claim on quality)."""
 
-from jaxdenoise.train import TrainConfig
+from jaxdenoise.training import TrainConfig
 from jaxdenoise.unet import UNetConfig
 
 from experiments.configs import ExperimentConfig

@@ -1,0 +1,57 @@
+"""What the network sees of a (sub)mesh: face order, coarsening hierarchy and padded inputs (numpy).
+
+    faces in Morton order -> Graclus hierarchy (3 levels, 2 steps each) -> [normal, barycentre]
+         per face (paper 6.1) -> padded to the ladder buckets of :mod:`jaxdenoise.graph`
+
+Inference (:mod:`jaxdenoise.pipeline`) and training (:mod:`jaxdenoise.training`) both build their
+inputs here, so the network is trained on exactly what it later sees.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from jaxdenoise import coarsening, graph, mesh
+
+N_FEATURES = 6
+
+
+class NetworkInputs(NamedTuple):
+    """What the network needs for one (sub)mesh, padded, in numpy.
+
+    Attributes:
+      order: ``[n_face]`` the Morton permutation: row k of the padded arrays is face ``order[k]``.
+      features: ``[n_face_pad, 6]`` float32 inputs (:func:`face_features`), zero on padding.
+      hierarchy: the padded :class:`jaxdenoise.graph.Hierarchy` (numpy arrays).
+    """
+
+    order: np.ndarray
+    features: np.ndarray
+    hierarchy: graph.Hierarchy
+
+
+def face_features(vertices: np.ndarray, faces: np.ndarray, facet_graph) -> np.ndarray:
+    """``[n_face, 6]`` float32: unit normal then barycentre of each face (paper 6.1).
+
+    ``vertices`` are normalised (centred, unit bounding-box diagonal); the neighbours in
+    ``facet_graph`` stand in for the normal of a zero-area face.
+    """
+    normals = mesh.filled_face_normals(vertices, faces, facet_graph.senders, facet_graph.receivers)
+    return np.concatenate([normals, mesh.face_barycentres(vertices, faces)], axis=1).astype(np.float32)
+
+
+def network_inputs(vertices: np.ndarray, faces: np.ndarray, graph_kind: str = "extended", seed: int = 0) -> NetworkInputs:
+    """Preprocessing of one (sub)mesh: Morton order, Graclus hierarchy (``seed`` orders its first
+    visit), features, padding.
+
+    The network is equivariant to face order, so faces are visited along a Morton curve, which
+    keeps graph neighbours close in memory (faster gathers on large meshes).
+    """
+    order = mesh.morton_order(mesh.face_barycentres(vertices, faces))
+    faces = faces[order]
+    h = coarsening.mesh_hierarchy(vertices, faces, kind=graph_kind, seed=seed, levels=3, steps_per_level=2)
+    features = face_features(vertices, faces, h.graphs[0])
+    padded = graph.pad_hierarchy(h.graphs, h.clusters)
+    return NetworkInputs(order, graph.pad_rows(features, padded.graphs[0].node_mask.shape[0]), padded)

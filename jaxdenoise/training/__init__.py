@@ -1,0 +1,22 @@
+"""Training the U-Net on (noisy, clean) mesh pairs (paper 6.2, 6.4-6.5), driven by optax.
+
+    config.py      TrainConfig: everything that decides a run
+    examples.py    training meshes, examples (patches, noise, padding) and the example pool
+    losses.py      the angle and Chamfer losses, the optimiser and the jitted steps
+    checkpoint.py  the whole state of a run, saved and resumed exactly
+    loop.py        train(): the loop, validation and checkpoints
+
+This package may use the product modules; the product never imports it.
+"""
+
+from jaxdenoise.training.checkpoint import TrainState, load_network, read_saved_run, saved_run
+from jaxdenoise.training.config import LOSSES, TrainConfig, config_from_dict, config_to_dict
+from jaxdenoise.training.examples import (Example, TrainingMesh, load_cnr_meshes, make_example, manifest_categories,
+                                          split_validation, training_mesh)
+from jaxdenoise.training.loop import TrainResult, train
+
+__all__ = [
+    "LOSSES", "Example", "TrainConfig", "TrainResult", "TrainState", "TrainingMesh", "config_from_dict",
+    "config_to_dict", "load_cnr_meshes", "load_network", "make_example", "manifest_categories", "read_saved_run",
+    "saved_run", "split_validation", "train", "training_mesh",
+]

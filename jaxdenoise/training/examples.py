@@ -1,0 +1,336 @@
+"""Training examples (paper 6.2): clean meshes, noisy versions, patches, and the pool a run draws from.
+
+    TrainingMesh (clean mesh + real noisy versions)
+      -> ExampleSource.build(k): a deterministic draw of mesh, noise level, noise and patch, then
+         prepare -> :func:`jaxdenoise.features.network_inputs` -> targets, padded (numpy)
+      -> ExamplePool: ``pool_size`` examples, one slot rebuilt every ``refresh_every`` steps
+
+Example k depends only on ``(seed, k)`` and the pool's contents only on the step count, which is
+what makes a resumed run exact. The facet graph and the Graclus weights depend only on dot
+products and distances, which a rotation keeps, so one hierarchy serves every rotation of its
+example and a step only rotates the six input features and the targets.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple, Sequence
+
+import jax
+import numpy as np
+import trimesh
+
+from jaxdenoise import features, graph, mesh, metrics, noise, patches, vertex_update
+from jaxdenoise.facet_graph import facet_graph
+from jaxdenoise.training.config import TrainConfig
+
+
+@dataclass
+class TrainingMesh:
+    """A clean mesh and the real noisy versions of it that exist.
+
+    Attributes:
+      name: the mesh's name.
+      vertices: ``[n_vertex, 3]`` float64 clean positions (any frame).
+      faces: ``[n_face, 3]`` int64.
+      noisy: ``{level: [n_vertex, 3]}`` real noisy positions with the same faces (CNR files).
+      category: ``"cad"``, ``"smooth"``, ``"detailed"`` or None.
+    """
+
+    name: str
+    vertices: np.ndarray
+    faces: np.ndarray
+    noisy: dict = field(default_factory=dict)
+    category: str | None = None
+
+    @property
+    def n_faces(self) -> int:
+        return int(self.faces.shape[0])
+
+
+def training_mesh(name: str, clean: trimesh.Trimesh, noisy: dict | None = None, category: str | None = None) -> TrainingMesh:
+    """A :class:`TrainingMesh` from trimesh objects; ``noisy`` maps levels to meshes sharing faces."""
+    faces = np.asarray(clean.faces, dtype=np.int64)
+    real = {}
+    for level, m in (noisy or {}).items():
+        if not np.array_equal(np.asarray(m.faces), faces):
+            raise mesh.MeshError(f"{name} {level}: the noisy mesh does not share the original's faces")
+        real[level] = np.asarray(m.vertices, dtype=np.float64)
+    return TrainingMesh(name, np.asarray(clean.vertices, dtype=np.float64), faces, real, category)
+
+
+def load_cnr_meshes(root: str | os.PathLike, names: Sequence[str] | None = None) -> list[TrainingMesh]:
+    """Every original of ``ROOT/train`` (never ``test``) with its real noisy files, sorted by name."""
+    from jaxdenoise.datasets import CNRDataset
+
+    dataset = CNRDataset(root, "train", names=names)
+    real: dict[str, dict] = {}
+    for pair in dataset:
+        real.setdefault(pair.name, {})[pair.level] = pair.noisy
+    category = manifest_categories(Path(root))
+    return [
+        training_mesh(name, dataset.load_original(name), real.get(name), category.get(name))
+        for name in sorted(dataset.originals)
+    ]
+
+
+def manifest_categories(root: Path) -> dict[str, str]:
+    """``{mesh name: category}`` from ``MANIFEST.tsv`` beside or above ``root``, if there is one."""
+    for folder in (root, root.parent):
+        manifest = folder / "MANIFEST.tsv"
+        if manifest.is_file():
+            lines = manifest.read_text().splitlines()
+            header = lines[0].split("\t")
+            if "path" not in header or "category" not in header:
+                return {}
+            ip, ic = header.index("path"), header.index("category")
+            out = {}
+            for line in lines[1:]:
+                cells = line.split("\t")
+                if len(cells) > max(ip, ic) and "/original/" in cells[ip]:
+                    out[Path(cells[ip]).stem] = cells[ic]
+            return out
+    return {}
+
+
+def split_validation(meshes: Sequence, count: int, seed: int = 0) -> tuple[list, list]:
+    """``(train, validation)``: ``count`` meshes held back, chosen by a seeded shuffle of their
+    positions (so a list of their names in the same order splits the same way)."""
+    if count <= 0:
+        return list(meshes), []
+    if count >= len(meshes):
+        raise ValueError(f"cannot hold back {count} of {len(meshes)} meshes for validation")
+    order = np.random.default_rng([seed, 3]).permutation(len(meshes))
+    held = set(order[:count].tolist())
+    return [m for i, m in enumerate(meshes) if i not in held], [m for i, m in enumerate(meshes) if i in held]
+
+
+class Example(NamedTuple):
+    """One training (sub)mesh, ready for the network; rotation happens per step, inside jit.
+
+    Attributes:
+      features: ``[n_pad, 6]`` float32 unit noisy normal and barycentre (normalised frame).
+      targets: ``[n_pad, 3]`` float32 clean unit normals, zero on padding and degenerate faces.
+      valid: ``[n_valid]`` int32 rows whose target is defined (what the loss samples from).
+      hierarchy: the padded :class:`jaxdenoise.graph.Hierarchy`, as JAX arrays.
+      name, level: where the example comes from (``level`` is a CNR level name).
+      source: ``"real"`` (a noisy file) or ``"fresh"`` (noise drawn for this example).
+      n_faces: real faces in the example.
+      unregistered: for the Chamfer losses only (None otherwise), see :class:`Unregistered`.
+      crease: ``[n_pad]`` float32, per row the largest angle in degrees between its clean normal
+        and a facet-graph neighbour's (0 on padding), for ``TrainConfig.sharp_fraction``.
+    """
+
+    features: np.ndarray
+    targets: np.ndarray
+    valid: np.ndarray
+    hierarchy: graph.Hierarchy
+    name: str
+    level: str
+    source: str
+    n_faces: int
+    unregistered: "Unregistered | None" = None
+    crease: np.ndarray | None = None
+
+    @property
+    def signature(self) -> tuple:
+        """The padded shapes, which decide which compiled program the example runs."""
+        shapes = tuple(tuple(a.shape) for a in jax.tree_util.tree_leaves(self.hierarchy))
+        if self.unregistered is not None:
+            shapes += (self.unregistered.vertices.shape, self.unregistered.target_points.shape)
+        return shapes
+
+
+class Unregistered(NamedTuple):
+    """What the Chamfer losses need of an example, in its normalised (unrotated) frame.
+
+    Attributes:
+      vertices: ``[V_pad, 3]`` float32 noisy vertices of the (sub)mesh
+        (:func:`jaxdenoise.vertex_update.pad_mesh`).
+      faces: ``[F_pad, 3]`` int32 in network row order (row k is the face of row k of
+        ``features``), padding faces on the padding vertex; ``F_pad`` is the features' rows.
+      face_mask: ``[F_pad]`` bool, True on real faces.
+      target_points: ``[n_points, 3]`` float32 drawn uniformly on the clean surface of the same
+        (sub)mesh: no vertex of the input is among them.
+      target_mask: ``[n_points]`` bool, True on real points.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    face_mask: np.ndarray
+    target_points: np.ndarray
+    target_mask: np.ndarray
+
+
+def unregistered_arrays(
+    vertices: np.ndarray, faces: np.ndarray, clean_points: np.ndarray, n_face_pad: int,
+    n_points_pad: int | None = None,
+) -> Unregistered:
+    """:class:`Unregistered` from a noisy (sub)mesh with faces in network order and clean points
+    (padded to ``n_points_pad`` rows, masked, where given)."""
+    padded_vertices, padded_faces, face_mask = vertex_update.pad_mesh(vertices, faces, n_face_pad=n_face_pad)
+    n = clean_points.shape[0]
+    n_pad = n if n_points_pad is None else n_points_pad
+    return Unregistered(
+        vertices=padded_vertices.astype(np.float32),
+        faces=padded_faces,
+        face_mask=face_mask,
+        target_points=graph.pad_rows(clean_points.astype(np.float32), n_pad),
+        target_mask=np.arange(n_pad) < n,
+    )
+
+
+def make_example(
+    noisy_vertices: np.ndarray,
+    clean_vertices: np.ndarray,
+    faces: np.ndarray,
+    face_ids: np.ndarray | None = None,
+    graph_kind: str = "extended",
+    seed: int = 0,
+    name: str = "",
+    level: str = "",
+    source: str = "fresh",
+    chamfer_points: int = 0,
+    chamfer_target: str = "surface",
+) -> Example:
+    """An :class:`Example` from noisy and clean positions sharing ``faces``.
+
+    The whole noisy mesh is normalised first (as at inference, where patches keep the whole
+    mesh's frame), then cut to ``face_ids`` if given. ``seed`` seeds the Graclus visiting order
+    and, with ``chamfer_points > 0``, the points drawn on the clean surface of the same faces
+    (in the noisy mesh's normalised frame) for :attr:`Example.unregistered`; with
+    ``chamfer_target="vertices"`` the targets are instead the clean vertices of the same faces
+    (eq. 7-8's V), padded to a ladder bucket.
+    """
+    clean_vertices = np.asarray(clean_vertices, dtype=np.float64)
+    prepared = mesh.prepare(trimesh.Trimesh(vertices=noisy_vertices, faces=faces, process=False))
+    clean_normals = mesh.face_normals_and_areas(clean_vertices, faces)[0]
+    vertices, sub_faces = prepared.vertices, prepared.faces
+    clean_faces = np.asarray(faces)
+    if face_ids is not None:
+        vertices, sub_faces, _ = patches.submesh(prepared.vertices, prepared.faces, face_ids)
+        clean_normals = clean_normals[face_ids]
+        clean_faces = clean_faces[face_ids]
+    # The same preprocessing as inference (Morton order, hierarchy, features, padding).
+    inputs = features.network_inputs(vertices, sub_faces, graph_kind, seed)
+    clean_normals = clean_normals[inputs.order]
+    valid = np.flatnonzero(np.linalg.norm(clean_normals, axis=1) > 0).astype(np.int32)
+    extra = None
+    if chamfer_points > 0:
+        if chamfer_target == "vertices":
+            points = clean_vertices[np.unique(clean_faces)]
+        else:
+            points = metrics.sample_surface((clean_vertices, clean_faces), chamfer_points, seed=seed)
+        points = (points - prepared.centre) / prepared.scale
+        extra = unregistered_arrays(vertices, sub_faces[inputs.order], points, inputs.features.shape[0],
+                                    n_points_pad=graph.bucket_size(len(points)) if chamfer_target == "vertices" else None)
+    targets = graph.pad_rows(clean_normals.astype(np.float32), inputs.features.shape[0])
+    return Example(
+        features=inputs.features,
+        targets=targets,
+        valid=valid,
+        hierarchy=graph.to_device(inputs.hierarchy),
+        name=name,
+        level=level,
+        source=source,
+        n_faces=int(sub_faces.shape[0]),
+        unregistered=extra,
+        crease=crease_angles(targets, inputs.hierarchy.graphs[0]),
+    )
+
+
+def crease_angles(normals: np.ndarray, g: graph.PaddedGraph) -> np.ndarray:
+    """``[n_pad]`` float32 :func:`jaxdenoise.metrics.crease_angles` of padded ``normals`` over
+    the padded graph ``g``; padding rows (zero normals) get 0."""
+    return metrics.crease_angles(normals, np.asarray(g.senders), np.asarray(g.receivers)).astype(np.float32)
+
+
+class ExampleSource:
+    """Builds example ``k`` of a run deterministically from ``(config.steps_seed, k)``.
+
+    Meshes are drawn in proportion to ``max(1, n_faces / patch_faces)`` (a large mesh gives as
+    many patches as it holds, paper 6.2), the level uniformly from ``config.levels``, then a real
+    noisy file (where one exists, with probability ``real_noisy_fraction``) or fresh noise, then a
+    breadth-first patch from a random seed face where the mesh is above ``patch_faces``.
+    """
+
+    def __init__(self, meshes: Sequence[TrainingMesh], config: TrainConfig):
+        if not meshes:
+            raise ValueError("training needs at least one mesh")
+        self.meshes = list(meshes)
+        self.config = config
+        weights = np.array([max(1.0, m.n_faces / config.patch_faces) for m in self.meshes])
+        self.probabilities = weights / weights.sum()
+        self._graphs: dict[int, tuple] = {}  # facet graph and adjacency of each large mesh
+
+    def _adjacency(self, index: int):
+        if index not in self._graphs:
+            g = facet_graph(self.meshes[index].faces, self.config.graph_kind)
+            self._graphs[index] = (g, patches.adjacency(g))
+        return self._graphs[index]
+
+    def build(self, k: int) -> Example:
+        config = self.config
+        rng = np.random.default_rng([config.steps_seed, 7, k])
+        index = int(rng.choice(len(self.meshes), p=self.probabilities))
+        m = self.meshes[index]
+        level = config.levels[int(rng.integers(len(config.levels)))]
+        # Real noisy files follow CNR's model: a run on another noise kind draws fresh noise only.
+        if config.noise_kind == "normal" and level in m.noisy and rng.random() < config.real_noisy_fraction:
+            noisy, source = m.noisy[level], "real"
+        else:
+            offset = noise.displacements(m.vertices, m.faces, noise.level_strength(level), config.noise_kind, rng)
+            noisy, source = m.vertices + offset, "fresh"
+        face_ids = None
+        if m.n_faces > config.patch_faces:
+            g, matrix = self._adjacency(index)
+            face_ids = patches.training_patch(g, config.patch_faces, rng, matrix)
+        return make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, int(rng.integers(2**31)),
+                            m.name, level, source, _chamfer_points(config), config.chamfer_target)
+
+
+def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> list[Example]:
+    """Fixed examples of held-back meshes: one fresh noise draw per mesh and level, no rotation,
+    cut to one fixed patch above ``validation_patch_faces``."""
+    out = []
+    for i, m in enumerate(meshes):
+        for j, level in enumerate(config.levels):
+            rng = np.random.default_rng([config.seed, 11, i, j])
+            offset = noise.displacements(m.vertices, m.faces, noise.level_strength(level), config.noise_kind, rng)
+            face_ids = None
+            if m.n_faces > config.validation_patch_faces:
+                g = facet_graph(m.faces, config.graph_kind)
+                face_ids = patches.training_patch(g, config.validation_patch_faces, rng)
+            out.append(make_example(m.vertices + offset, m.vertices, m.faces, face_ids, config.graph_kind, 0,
+                                    m.name, level, "fresh", _chamfer_points(config), config.chamfer_target))
+    return out
+
+
+def _chamfer_points(config: TrainConfig) -> int:
+    """Points drawn on the clean surface per example: only the Chamfer losses need them."""
+    return config.chamfer_points if config.unregistered else 0
+
+
+class ExamplePool:
+    """``pool_size`` examples; at step s with ``s % refresh_every == 0`` (s > 0) the slot
+    ``k % pool_size`` receives example ``k = pool_size - 1 + s // refresh_every``. The contents at
+    any step follow from the step alone, which is what makes a resumed run exact."""
+
+    def __init__(self, source: ExampleSource, config: TrainConfig, step: int = 0):
+        self.source, self.config = source, config
+        self.slots: list[Example | None] = [None] * config.pool_size
+        newest = config.pool_size - 1 + step // config.refresh_every
+        for k in range(max(0, newest - config.pool_size + 1), newest + 1):
+            self.slots[k % config.pool_size] = source.build(k)
+        self.build_seconds = 0.0
+
+    def advance(self, step: int) -> None:
+        """Called before step ``step`` runs."""
+        if step > 0 and step % self.config.refresh_every == 0:
+            k = self.config.pool_size - 1 + step // self.config.refresh_every
+            start = time.perf_counter()
+            self.slots[k % self.config.pool_size] = self.source.build(k)
+            self.build_seconds += time.perf_counter() - start
