@@ -20,8 +20,8 @@ from typing import Sequence
 import numpy as np
 import trimesh
 
-from jaxdenoise import baselines, metrics, mesh, noise, pipeline, unet, vertex_update
-from jaxdenoise.train import TrainingMesh
+from jaxdenoise import baselines, metrics, mesh, noise, pipeline, refinement, unet, vertex_update
+from jaxdenoise.training import TrainingMesh
 
 # A few points per baseline, around the documented grids' best values on the shared training
 # meshes, so that tuning takes seconds in the CPU-sized run ("full" uses each baseline's grid).
@@ -133,7 +133,7 @@ def evaluate(cases: Sequence[TestCase], params, network: unet.UNetConfig, tuned:
         result = prepared.to_trimesh(vertices, np.asarray(case.noisy.faces))
         rows.append({**common, "method": UPDATED, "angular_error": metrics.mean_angular_error(result, case.original),
                      "seconds": time.perf_counter() - start})
-        refined = prepared.to_trimesh(pipeline.refine_result(vertices, prepared.faces, refined_options),
+        refined = prepared.to_trimesh(refinement.run(refined_options.refinement, vertices, prepared.faces),
                                       np.asarray(case.noisy.faces))
         rows.append({**common, "method": REFINED, "angular_error": metrics.mean_angular_error(refined, case.original),
                      "seconds": time.perf_counter() - start})
@@ -244,15 +244,34 @@ def write_report(workdir: str | Path, rows: Sequence[dict], summary: dict, meta:
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     paths = {"json": workdir / "results.json", "markdown": workdir / "results.md", "plot": workdir / "results.svg"}
-    paths["json"].write_text(json.dumps({**meta, "summary": summary, "rows": list(rows)}, indent=2, default=_jsonable) + "\n")
+    paths["json"].write_text(json.dumps({**meta, "summary": summary, "rows": list(rows)}, indent=2, default=jsonable) + "\n")
     paths["markdown"].write_text("# Mean angular error (degrees)\n\n" + markdown_table(rows, summary))
     paths["plot"].write_text(svg_plot(summary))
     return paths
 
 
-def _jsonable(value):
+def jsonable(value):
+    """``json.dumps``' ``default``: numpy scalars and arrays as Python numbers and lists."""
     if isinstance(value, (np.floating, np.integer)):
         return value.item()
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def bars_table(rows: Sequence[dict]) -> list[str]:
+    """The Markdown table of the ``bar_*`` rows of a quality results file (``bench_quality``):
+    each bar, the model's value, the bar and whether it is met (also the model card's table)."""
+    lines = ["| bar | level | model | bar | best baseline | met |", "|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["metric"].startswith("bar_"):
+            lines.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
+                         f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
+    return lines
+
+
+def stage_history(stage: dict, root: str | Path = Path(__file__).resolve().parent.parent) -> list[dict]:
+    """The logged entries of one stage of a ``stages.json`` (its ``history`` file, relative to
+    the repository ``root`` or absolute)."""
+    payload = json.loads((Path(root) / stage["history"]).read_text())
+    return payload["history"] if isinstance(payload, dict) else payload

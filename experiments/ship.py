@@ -1,6 +1,6 @@
 """Makes a training checkpoint the shipped model: ``jaxdenoise/weights/model.msgpack`` and its card.
 
-    python -m experiments.ship runs/shipped/checkpoint.msgpack    # the weights, then the card
+    python -m experiments.ship runs/bundled/checkpoint.msgpack    # the weights, then the card
     python -m benchmarks.bench_quality                             # scores the bundled weights
     python -m experiments.ship --card                              # the card again, with the scores
 
@@ -19,17 +19,16 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from flax import serialization
 
-from benchmarks.bench_learning_curve import stage_history
-from benchmarks.bench_quality import bars_table
-from jaxdenoise import train, weights
+from experiments.evaluation import bars_table, stage_history
+from jaxdenoise import training, weights
+from jaxdenoise.unet import UNetConfig
 
 PACKAGE_WEIGHTS = Path(__file__).resolve().parent.parent / "jaxdenoise" / "weights"
 QUALITY = Path(__file__).resolve().parent.parent / "benchmarks" / "results" / "quality.json"
 CHECKPOINTS = Path(__file__).resolve().parent / "checkpoints"
-# The stages behind the bundled weights; an older lineage stays in checkpoints/shipped/stages.json.
-STAGES = CHECKPOINTS / "he_init" / "stages.json"
+# The stages behind the bundled weights.
+STAGES = CHECKPOINTS / "bundled" / "stages.json"
 
 
 def sha256(path: Path) -> str:
@@ -37,30 +36,39 @@ def sha256(path: Path) -> str:
 
 
 def model_bytes(checkpoint: Path, params, network) -> bytes:
-    """The model file to ship for ``checkpoint``: the one its run wrote beside it, byte for byte,
-    where that holds these very parameters and network; else a fresh serialisation.
+    """The model file to ship for ``checkpoint``: the one its run wrote beside it, or the one
+    already bundled, byte for byte, where that holds these very parameters and network; else a
+    fresh serialisation.
 
-    Why: ``bench_quality`` scores the run's model file and records its SHA-256, and the card shows
-    those scores only for weights of that SHA. A fresh serialisation holds the same numbers but
-    may differ in bytes (a network option added since the run started is then written too)."""
+    Why: ``bench_quality`` scores a model file and records its SHA-256, and the card shows those
+    scores only for weights of that SHA. A fresh serialisation holds the same numbers but may
+    differ in bytes (the fields of an older configuration are written anew)."""
     fresh = weights.model_to_bytes(params, network)
-    beside = checkpoint.parent / weights.BUNDLED
+    for beside in (checkpoint.parent / weights.BUNDLED, PACKAGE_WEIGHTS / weights.BUNDLED):
+        same = _same_model(beside, params, network)
+        if same:
+            return beside.read_bytes()
+    return fresh
+
+
+def _same_model(path: Path, params, network) -> bool:
+    """Whether the model file at ``path`` holds exactly ``params`` and ``network``."""
     try:
-        their_params, their_network = weights.load_model(beside)
+        their_params, their_network = weights.load_model(path)
     except weights.WeightsError:  # missing or not a model file
-        return fresh
+        return False
     same = (their_network == network
             and jax.tree_util.tree_structure(their_params) == jax.tree_util.tree_structure(params)
             and all(np.array_equal(np.asarray(a), np.asarray(b))
                     for a, b in zip(jax.tree_util.tree_leaves(their_params), jax.tree_util.tree_leaves(params))))
-    return beside.read_bytes() if same else fresh
+    return same
 
 
 def ship(checkpoint: Path, stages: Path = STAGES) -> Path:
     """Writes the checkpoint's parameters and network configuration as the bundled model, and
     ``provenance.json`` beside it (the training configuration, history summary and the file that
     lists the training stages, ``stages``)."""
-    run = train.saved_run(serialization.msgpack_restore(checkpoint.read_bytes()))
+    run = training.read_saved_run(checkpoint)
     path = PACKAGE_WEIGHTS / weights.BUNDLED
     path.write_bytes(model_bytes(checkpoint, run.params, run.network))
     validation = [(h["step"], h["validation"]) for h in run.history if "validation" in h]
@@ -119,13 +127,10 @@ def _length_sentence(stages: list) -> str:
         out = (f"It has {total:,} steps from scratch: past the reference's default of {REFERENCE_STEPS:,}, far short of "
                f"its older setting of {REFERENCE_STEPS_OLDER:,}")
     out += ", in stages of " + ", ".join(f"{s['steps']:,}" for s in stages) + ", listed above. "
-    out += ("The models trained before it from the reference's initialisation (every weight N(0, 0.05)) stayed, "
-            "whatever else changed, within 2-3 degrees of a plain neighbourhood mean of the noisy normals "
-            "(`benchmarks/results/mean_filter.json`), their coarse levels starved of gradient "
-            "(`benchmarks/results/signal.json`); this one, initialised to each layer's width, gained in every stage")
+    out += ("Initialised to each layer's width, it gained in every stage")
     if all(v is not None for v in ends):
         out += ": validation " + ", ".join(f"{v:.2f}" for v in ends) + " degrees at their ends"
-    return out + " (`benchmarks/results/learning_curve.json`)."
+    return out + " (`experiments/FINDINGS.md` tells what each stage changed and what was tried besides)."
 
 
 def _baseline_ratios(scored: dict | None) -> str:
@@ -145,7 +150,7 @@ def card() -> str:
     provenance = json.loads((PACKAGE_WEIGHTS / "provenance.json").read_text())
     training = provenance["training"]
     model_sha = sha256(PACKAGE_WEIGHTS / weights.BUNDLED)
-    stages_file = CHECKPOINTS.parent.parent / provenance.get("stages", "experiments/checkpoints/shipped/stages.json")
+    stages_file = CHECKPOINTS.parent.parent / provenance["stages"]
     listed = json.loads(stages_file.read_text())
     stages = listed["stages"]
     lines = [
@@ -165,20 +170,20 @@ def card() -> str:
         f"({sum(s['steps'] for s in stages):,} steps in all; "
         f"`{stages_file.relative_to(CHECKPOINTS.parent.parent)}`: {listed['about']}):",
     ]
-    lines += [f"  {i}. {s['steps']:,} steps, config `{s['config']}`: {s['what']} (`{s['parameters']}`)."
+    lines += [f"  {i}. {s['steps']:,} steps, stage `{s['config']}` of `experiments/configs/bundled.py`: {s['what']}."
               for i, s in enumerate(stages)]
     lines += [
-        f"- Network: {json.dumps(training['network'])}. `frame: principal_axes` expresses the inputs in the "
+        f"- Network: {json.dumps(UNetConfig.from_dict(training['network']).to_dict())}. `frame: principal_axes` expresses the inputs in the "
         "principal-axis frame of each (sub)mesh (`jaxdenoise.frame`), which makes the network "
         "rotation-equivariant by construction."
         + (" `head_sees_normal: true` gives the level-0 head each face's own input normal besides the U-Net's "
            "features (`jaxdenoise.unet.UNetConfig`)." if training["network"].get("head_sees_normal") else "")
         + (" `weight_init: he` scales each layer's initial weights to its width, so that the coarse levels "
-           "get gradient from the start (`benchmarks/results/signal.json`)."
+           "get gradient from the start."
            if training["network"].get("weight_init") == "he" else "")
         + (f" `filter_blend: {training['network']['filter_blend']}` lets the level-0 head add a learned per-face "
            f"blend of the face's noisy normal and its 1-{training['network']['filter_blend']}-pass neighbourhood "
-           "means to its output (`benchmarks/results/fit_capacity_blend4.json`)."
+           "means to its output."
            if training["network"].get("filter_blend") else "")
         + (f" `blend_bilateral: {training['network']['blend_bilateral']}` adds to that blend the face's normal "
            f"after 1-{training['network']['blend_bilateral']} passes of bilateral normal filtering "

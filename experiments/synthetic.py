@@ -19,12 +19,12 @@ from pathlib import Path
 
 from experiments import evaluation
 from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments
-from jaxdenoise import pipeline, procedural, train, weights
+from jaxdenoise import pipeline, procedural, training, weights
 
 
-def procedural_meshes(count: int, seed: int, faces: tuple[int, int]) -> list[train.TrainingMesh]:
+def procedural_meshes(count: int, seed: int, faces: tuple[int, int]) -> list[training.TrainingMesh]:
     return [
-        train.training_mesh(name, m, category=name.split("_")[0])
+        training.training_mesh(name, m, category=name.split("_")[0])
         for name, m in procedural.procedural_dataset(count, seed, *faces)
     ]
 
@@ -37,14 +37,14 @@ def load_data(config: ExperimentConfig) -> tuple[list, list]:
                 procedural_meshes(config.procedural_test, config.procedural_seed + 1, config.procedural_test_faces))
     from jaxdenoise.datasets import CNRDataset
 
-    training = train.load_cnr_meshes(config.data)
+    train_meshes = training.load_cnr_meshes(config.data)
     test_split = CNRDataset(config.data, "test", names=config.test_names)
     real: dict = {}
     for pair in test_split:
         real.setdefault(pair.name, {})[pair.level] = pair.noisy
-    categories = train.manifest_categories(Path(config.data))
-    test = [train.training_mesh(n, test_split.load_original(n), real.get(n), categories.get(n)) for n in sorted(test_split.originals)]
-    return training, test
+    categories = training.manifest_categories(Path(config.data))
+    test = [training.training_mesh(n, test_split.load_original(n), real.get(n), categories.get(n)) for n in sorted(test_split.originals)]
+    return train_meshes, test
 
 
 def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: bool = True) -> dict:
@@ -55,25 +55,25 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
     workdir.mkdir(parents=True, exist_ok=True)
     pipeline.enable_compilation_cache()
     start = time.perf_counter()
-    training, test = load_data(config)
-    fit, held_back = train.split_validation(training, config.validation_meshes, config.train.seed)
+    train_meshes, test = load_data(config)
+    fit, held_back = training.split_validation(train_meshes, config.validation_meshes, config.train.seed)
     print(f"training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
           f"testing on {len(test)} meshes", flush=True)
-    result = train.train(config.train, fit, held_back, workdir)
+    result = training.train(config.train, fit, held_back, workdir)
     weights.save_model(workdir / "model.msgpack", result.params, config.train.network)
     train_seconds = time.perf_counter() - start
     if not evaluate:
         return {"train_seconds": train_seconds, "history": result.history}
 
     names = evaluation.chosen_baselines(config.baselines)
-    tuned = evaluation.tune_baselines(names, training, config.test_levels, config.tune_meshes, config.tune_grid,
+    tuned = evaluation.tune_baselines(names, train_meshes, config.test_levels, config.tune_meshes, config.tune_grid,
                                       config.train.seed, config.train.noise_kind)
     cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
     rows = evaluation.evaluate(cases, result.params, config.train.network, tuned, config.vertex_iterations,
                                config.inference_patch_faces)
     summary = evaluation.summarise(rows)
     meta = {
-        "config": train.config_to_dict(config),
+        "config": training.config_to_dict(config),
         "train_seconds": train_seconds,
         "total_seconds": time.perf_counter() - start,
         "compiled_signatures": result.compiled_signatures,
@@ -107,7 +107,7 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path, bool]:
 
 def main(argv=None) -> int:
     config, workdir, train_only = parse_args(argv)
-    print(json.dumps(train.config_to_dict(config)), flush=True)
+    print(json.dumps(training.config_to_dict(config)), flush=True)
     train_and_evaluate(config, workdir, evaluate=not train_only)
     return 0
 

@@ -1,6 +1,6 @@
 """Learning from unregistered data (paper 6.4, 6.5, 7.4 and figure 12).
 
-    python -m experiments.unregistered                      # procedural shapes, CPU-sized
+    python -m experiments.unregistered                      # procedural shapes, CPU-sized (config unregistered)
     python -m experiments.unregistered --data ../shared/meshes/synthetic
     python -m experiments.unregistered --config test        # seconds: checks the plumbing
 
@@ -16,7 +16,7 @@ Three networks are trained on the same meshes with the same settings except the 
 The ground truth of the Chamfer losses is the clean vertices (eq. 7-8's V; ``--chamfer-target
 surface`` draws points on the clean surface instead, which share nothing with the input but
 leave a distance floor larger than the noise at these sizes: see
-``jaxdenoise.train.TrainConfig.chamfer_target``). By default the Chamfer variants start from the
+``jaxdenoise.training.TrainConfig.chamfer_target``). By default the Chamfer variants start from the
 standard model's parameters (``--chamfer-start scratch``: from a fresh initialisation, which
 600 CPU steps do not train far enough; ``--chamfer-start PATH``: from a saved checkpoint or model
 file, such as a standard model committed from an earlier run), so the comparison is between the
@@ -46,7 +46,7 @@ import trimesh
 
 from experiments import evaluation, synthetic
 from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments, multiscale_schedules
-from jaxdenoise import metrics, pipeline, train, weights
+from jaxdenoise import metrics, pipeline, training, weights
 
 # Method label -> (work sub-folder, loss).
 VARIANTS = {
@@ -58,12 +58,12 @@ NOISY = evaluation.NOISY
 DISTANCE_SCALE = 1e3  # vertex distances are reported in thousandths of the diagonal
 
 
-def variant_configs(config: train.TrainConfig, vertex_solver: str = "scan", chamfer_target: str = "vertices",
-                    start_from: str | None = None) -> dict[str, train.TrainConfig]:
+def variant_configs(config: training.TrainConfig, vertex_solver: str = "scan", chamfer_target: str = "vertices",
+                    start_from: str | None = None) -> dict[str, training.TrainConfig]:
     """``{method label: training run}``: ``config`` with each loss (and multi-scale heads where
     needed). For the two Chamfer variants: ``vertex_solver="implicit"`` trains the single-scale
     one through the implicit solve of :mod:`jaxdenoise.implicit_update` instead of the unrolled
-    scan; ``chamfer_target`` is :attr:`jaxdenoise.train.TrainConfig.chamfer_target`;
+    scan; ``chamfer_target`` is :attr:`jaxdenoise.training.TrainConfig.chamfer_target`;
     ``start_from`` (a checkpoint, normally the standard model's) starts them from its parameters
     instead of from scratch."""
     out = {}
@@ -77,7 +77,7 @@ def variant_configs(config: train.TrainConfig, vertex_solver: str = "scan", cham
     return out
 
 
-def denoise(noisy: trimesh.Trimesh, params, config: train.TrainConfig,
+def denoise(noisy: trimesh.Trimesh, params, config: training.TrainConfig,
             options: pipeline.DenoiseOptions) -> trimesh.Trimesh:
     """The network then the vertex update it was trained with: eq. 6 with ``options.iterations``
     for a single-scale network, eq. 9-10 with ``config.multiscale_iterations`` for a multi-scale
@@ -148,8 +148,8 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
     workdir.mkdir(parents=True, exist_ok=True)
     pipeline.enable_compilation_cache()
     start = time.perf_counter()
-    training, test = synthetic.load_data(config)
-    fit, held_back = train.split_validation(training, config.validation_meshes, config.train.seed)
+    train_meshes, test = synthetic.load_data(config)
+    fit, held_back = training.split_validation(train_meshes, config.validation_meshes, config.train.seed)
     print(f"training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
           f"testing on {len(test)} meshes", flush=True)
     models, runs = {}, {}
@@ -159,7 +159,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
             continue
         folder = workdir / (VARIANTS[label][0] + ("_implicit" if run_config.vertex_solver == "implicit" else ""))
         print(f"--- {label} (loss {run_config.loss})", flush=True)
-        result = train.train(run_config, fit, held_back, folder)
+        result = training.train(run_config, fit, held_back, folder)
         weights.save_model(folder / "model.msgpack", result.params, run_config.network)
         models[label] = (result.params, run_config)
         runs[label] = {
@@ -177,10 +177,10 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
                                       refinement="none")  # the paper's pipeline, as the runs scored
     rows = evaluate(cases, models, options)
     summaries, markdown, svg = report(rows)
-    meta = {"config": train.config_to_dict(config), "runs": runs, "total_seconds": time.perf_counter() - start}
+    meta = {"config": training.config_to_dict(config), "runs": runs, "total_seconds": time.perf_counter() - start}
     paths = {"json": workdir / "results.json", "markdown": workdir / "results.md", "plot": workdir / "results.svg"}
     paths["json"].write_text(json.dumps({**meta, "summary": summaries, "rows": rows}, indent=2,
-                                        default=evaluation._jsonable) + "\n")
+                                        default=evaluation.jsonable) + "\n")
     paths["markdown"].write_text(markdown)
     paths["plot"].write_text(svg)
     print(markdown)
@@ -190,7 +190,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
 
 def parse_args(argv=None) -> tuple[ExperimentConfig, Path, dict]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    add_common_arguments(parser, workdir="runs/unregistered")
+    add_common_arguments(parser, workdir="runs/unregistered", config="unregistered")
     parser.add_argument("--vertex-solver", choices=("scan", "implicit"), default="scan",
                         help="the vertex update inside the single-scale Chamfer loss (default: the paper's scan)")
     parser.add_argument("--chamfer-target", choices=("vertices", "surface"), default="vertices",
@@ -220,7 +220,7 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path, dict]:
 
 def main(argv=None) -> int:
     config, workdir, options = parse_args(argv)
-    print(json.dumps({**train.config_to_dict(config), **options}), flush=True)
+    print(json.dumps({**training.config_to_dict(config), **options}), flush=True)
     train_and_evaluate(config, workdir, **options)
     return 0
 

@@ -145,9 +145,10 @@ def multiscale_schedules(text: str) -> list[tuple[int, int, int]]:
     return out
 
 
-def add_common_arguments(parser, workdir: str) -> None:
+def add_common_arguments(parser, workdir: str, config: str = "default") -> None:
     """The options every experiment program takes: configuration, data, work folder, overrides."""
-    parser.add_argument("--config", choices=names(), default="default")
+    parser.add_argument("--config", choices=names(), default=config,
+                        help="a configuration of experiments/configs (default: %(default)s)")
     parser.add_argument("--data", help="a CNR-layout folder (e.g. ../shared/meshes/synthetic); default: procedural")
     parser.add_argument("--procedural", action="store_true", help="procedural shapes even where the config names data")
     parser.add_argument("--workdir", default=workdir)
