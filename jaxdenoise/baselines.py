@@ -248,7 +248,7 @@ BASELINES: dict[str, Baseline] = {
         Baseline(
             "meshlab_two_step", _meshlab_two_step,
             # pymeshlab's own defaults (20 normal and 20 fitting steps) over-smooth: on fandisk at n2
-            # they give 12.1 degrees against 4.6 with 5 and 5.
+            # they blur every crease.
             defaults=dict(smoothing_steps=1, normal_threshold=60.0, normal_steps=5, fit_steps=5),
             grid=dict(smoothing_steps=[1, 2, 3, 5, 8, 12], normal_threshold=[20.0, 40.0, 60.0, 90.0, 120.0, 150.0, 180.0],
                       normal_steps=[1, 2, 3, 5, 10, 20], fit_steps=[1, 2, 3, 5, 10, 20, 40]),

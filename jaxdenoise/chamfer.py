@@ -7,9 +7,8 @@
 Distances are unsquared, as in the paper. Each side's queries may be a random sample (the authors
 draw 500 vertices per side at every step, see shared/docs/reference.md); a sampled query is still
 matched against *every* valid point of the other side. Matching a sample against a sample of the
-other side would add the spacing of 500 random points on the surface to every distance: on
-rockerarm with n2 noise, 0.0185 of the diagonal against 0.0017 for the true accuracy, so the
-gradient would mostly chase the sampling.
+other side would add the spacing of 500 random points on the surface to every distance, which
+is several times the accuracy being learnt, so the gradient would mostly chase the sampling.
 
 The nearest-neighbour search runs under ``stop_gradient`` in chunks of queries (``lax.map``), so
 memory is ``chunk_size x n_target`` whatever the number of queries, and nothing of the search is

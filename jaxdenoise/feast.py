@@ -57,7 +57,7 @@ def pick_layout(d_in: int, d_out: int, m: int) -> str:
     """The layout that moves fewer numbers for a layer of shape ``d_in -> d_out``.
 
     Aggregate-first gathers ``K*D`` numbers per node and transform-first moves ``K*E`` (see the
-    module docstring), and measured times on CPU follow that count (benchmarks/bench_network.py):
+    module docstring), and measured times on CPU follow that count (``python -m benchmarks.bench_network``):
     aggregate-first unless the input is the wider side.
     """
     del m

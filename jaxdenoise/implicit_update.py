@@ -18,7 +18,7 @@ the number of forward iterations, and nothing stored per iteration. ``strength``
 of the iteration count: a step of eq. 6 damps a mode of (valence-scaled) stiffness mu by about
 (1 - mu) and 60 of them leave the modes below mu ~ 1/60 nearly untouched, which the proximal
 term does for mu below about 2 * strength; hence the default 1/120.
-``benchmarks/bench_implicit.py`` compares the two for time, memory and result.
+``python -m benchmarks.bench_unregistered_step`` compares the two for time and memory.
 """
 
 from __future__ import annotations

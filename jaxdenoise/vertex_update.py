@@ -51,7 +51,7 @@ def _scatter_faces(values: jnp.ndarray, faces: jnp.ndarray, n_vertex: int) -> jn
 
 
 # XLA:CPU reduces a size-3 axis (mean over corners, dot of 3-vectors) several times slower than
-# it adds three slices (0.16 s against 0.42 s for the whole run at 100k faces), hence these.
+# it adds three slices (python -m benchmarks.bench_vertex_update), hence these.
 def _face_means(x: jnp.ndarray, faces: jnp.ndarray) -> jnp.ndarray:
     corners = x[faces]
     return (corners[:, 0] + corners[:, 1] + corners[:, 2]) * (1.0 / 3.0)

@@ -27,8 +27,8 @@ class TrainConfig:
       sharp_fraction: the share of the sampled faces drawn from faces near sharp features (a
         deviation from the paper, which samples uniformly; 0 by default): faces whose clean
         normal differs by more than ``sharp_angle`` degrees from a facet-graph neighbour's. The
-        rest are drawn uniformly. The network learns these faces last (see
-        ``benchmarks/bench_rotation_fit.py``), and they carry most of its error.
+        rest are drawn uniformly: the network learns these faces last, and they carry most of
+        its error (experiments/FINDINGS.md).
       sharp_angle: the angle, in degrees, that makes a face sharp for ``sharp_fraction``.
       levels: noise levels mixed in training (each example draws one uniformly).
       real_noisy_fraction: where a real noisy file exists for the drawn mesh and level, the share
@@ -38,8 +38,7 @@ class TrainConfig:
         of the four right-handed sign choices of its axes (:func:`jaxdenoise.frame.sign_flip_of`)
         instead of the one the third moments pick. The network then learns every sign choice
         of a shape, which ``DenoiseOptions(frame_averaging="signs")`` averages over; without
-        it, it sees each training shape in one sign choice only, and is worse in the others
-        (``benchmarks/results/inference_options_train_he_blend3.json``).
+        it, it sees each training shape in one sign choice only, and is worse in the others.
       pool_size: examples kept ready (see the module docstring).
       refresh_every: steps between two rebuilt pool slots.
       accumulate: examples whose gradients are averaged into one Adam update
@@ -71,8 +70,8 @@ class TrainConfig:
         trains (matched by nearest neighbour; the correspondence is never used). With surface
         points the distance from a perfect result to them is not zero but about a third of
         the point spacing on each side, which on the CPU-sized runs is larger than what the
-        noise adds (benchmarks/results/chamfer_floor.json), so the loss barely tells good
-        normals from bad; with vertices a perfect result scores about zero.
+        noise adds, so the loss barely tells good normals from bad; with vertices a perfect
+        result scores about zero.
       chamfer_samples: queries per side of the Chamfer distance each step (the authors: 500),
         each matched against every point of the other side.
       vertex_iterations: steps of eq. 6 inside the ``"chamfer"`` loss (paper 6.3: 60).
