@@ -17,7 +17,7 @@ __version__ = "0.1.0"
 # public name -> module that defines it
 _EXPORTS = {
     "denoise": "pipeline",
-    "DenoiseOptions": "pipeline",
+    "DenoiseOptions": "options",
     "predict_normals": "pipeline",
     "enable_compilation_cache": "pipeline",
     "update_vertices": "vertex_update",

@@ -72,19 +72,19 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
 
 
 def _refinements():
-    from jaxdenoise.refinement import REFINEMENTS
+    from jaxdenoise.options import REFINEMENTS
 
     return REFINEMENTS
 
 
 def _defaults():
-    from jaxdenoise.pipeline import DenoiseOptions
+    from jaxdenoise.options import DenoiseOptions
 
     return DenoiseOptions()
 
 
 def _options(args):
-    from jaxdenoise.pipeline import DenoiseOptions
+    from jaxdenoise.options import DenoiseOptions
 
     if args.iterations is not None and args.iterations < 0:
         raise ValueError(f"--iterations must be >= 0, got {args.iterations}")

@@ -9,7 +9,6 @@ Numpy does everything whose sizes depend on the data; JAX sees padded, bucketed 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 from typing import NamedTuple
@@ -19,54 +18,10 @@ import numpy as np
 import trimesh
 
 from jaxdenoise import facet_graph, features, frame, graph, mesh, patches, refinement, unet, vertex_update, weights
+from jaxdenoise.options import DENOISE_ITERATIONS, FRAME_AVERAGING, DenoiseOptions
 
-# Vertex-update iterations of denoise: the paper runs 60 for its network (section 6.3); for the
-# bundled network fewer move the vertices less towards its normals' errors. Chosen on the training
-# meshes (benchmarks/results/inference_options_train.json), as the baselines choose theirs.
-DENOISE_ITERATIONS = 15
-
-FRAME_AVERAGING = ("none", "signs")
-
-
-@dataclass(frozen=True)
-class DenoiseOptions:
-    """How a mesh is denoised.
-
-    Attributes:
-      iterations: vertex-update iterations (the paper's is 60).
-      multiscale_iterations: for a multi-scale network, the iterations of eq. 10 per level from
-        the coarsest to the finest (paper 7.4: 80, 20, 20); ``iterations`` is then unused.
-      patch_faces: meshes above this many faces are processed in overlapping breadth-first
-        patches of at most this size (paper 6.2), which bounds memory whatever the mesh size.
-      halo_rings: rings of facet-graph neighbours around each patch's core, so that every core
-        face sees (nearly) the context it would see in the whole mesh.
-      graph_kind: ``"extended"`` (faces sharing a vertex, paper 5.1) or ``"dual"``.
-      seed: seeds the Graclus visiting order and the patch seeds; fixed for reproducibility.
-      frame_averaging: ``"none"`` (one pass) or ``"signs"``: the unit normals of four passes,
-        one per right-handed sign choice of the principal axes (:data:`jaxdenoise.frame.AXIS_SIGNS`),
-        averaged, which removes the arbitrary choice of those signs (frame averaging, Puny et al.
-        2022); without a principal-axis frame, the same four turns of the input's axes.
-      refinement: what follows the vertex update (:mod:`jaxdenoise.refinement`, not in the
-        paper): ``"adaptive"`` (bilateral normal filtering and another vertex update, stronger
-        on mostly flat meshes), ``"bilateral"`` (one setting for every mesh) or ``"none"``
-        (the paper's pipeline).
-    """
-
-    iterations: int = DENOISE_ITERATIONS
-    multiscale_iterations: tuple[int, ...] = vertex_update.DEFAULT_MULTISCALE_ITERATIONS
-    patch_faces: int = 120_000
-    halo_rings: int = 8
-    graph_kind: str = "extended"
-    seed: int = 0
-    frame_averaging: str = "none"
-    refinement: str = "adaptive"
-
-    def __post_init__(self):
-        if self.refinement not in refinement.REFINEMENTS:
-            raise ValueError(f"refinement must be one of {refinement.REFINEMENTS}, got {self.refinement!r}")
-        if self.frame_averaging not in FRAME_AVERAGING:
-            raise ValueError(f"frame_averaging must be one of {FRAME_AVERAGING}, got {self.frame_averaging!r}")
-
+__all__ = ["DENOISE_ITERATIONS", "FRAME_AVERAGING", "DenoiseOptions", "MultiScaleNormals", "apply_network",
+           "averaged_outputs", "denoise", "enable_compilation_cache", "predict_multiscale", "predict_normals"]
 
 def denoise(
     mesh_in: trimesh.Trimesh,

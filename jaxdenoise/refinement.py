@@ -26,6 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from jaxdenoise import facet_graph, filtering, mesh, vertex_update
+from jaxdenoise.options import REFINEMENTS
 
 # sigma_spatial: x the mean distance between adjacent barycentres; sigma_range: on |n_i - n_j|;
 # vertex_iterations: of the second vertex update. Measured best on the training meshes
@@ -44,7 +45,6 @@ ADAPTIVE = dict(threshold=0.423,
                 flat=dict(sigma_spatial=2.0, sigma_range=0.3, normal_iterations=3, vertex_iterations=15),
                 general=dict(sigma_spatial=2.0, sigma_range=0.6, normal_iterations=1, vertex_iterations=5))
 
-REFINEMENTS = ("adaptive", "bilateral", "none")
 
 
 def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFINEMENT["sigma_spatial"],

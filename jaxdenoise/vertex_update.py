@@ -34,9 +34,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdenoise.graph import bucket_size, pad_rows
-
-DEFAULT_ITERATIONS = 60
-DEFAULT_MULTISCALE_ITERATIONS = (80, 20, 20)
+from jaxdenoise.options import PAPER_ITERATIONS as DEFAULT_ITERATIONS
+from jaxdenoise.options import PAPER_MULTISCALE_ITERATIONS as DEFAULT_MULTISCALE_ITERATIONS
 
 
 def _scatter_corners(values: jnp.ndarray, faces: jnp.ndarray, n_vertex: int) -> jnp.ndarray:
