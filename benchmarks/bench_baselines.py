@@ -24,11 +24,11 @@ from collections import defaultdict
 import numpy as np
 
 from benchmarks.common import RESULTS, meshes_dir, write_results
+from benchmarks.quality_bars import LEVELS, test_seed
 from jaxdenoise import baselines as jb
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.metrics import SurfaceIndex, bounding_box_diagonal, mean_angular_error
 
-LEVELS = ("n1", "n2", "n3")
 # Cheap to tune, varied: CAD (fandisk, rockerarm), smooth (elephant), detailed (max_planck).
 DEFAULT_TUNE = "fandisk,rockerarm,elephant,max_planck"
 # Baselines whose numbers should not be read as the method's best: name -> why (shown in the table).
@@ -121,7 +121,7 @@ def main(argv=None) -> int:
         original = test.load_original(name)
         index, diagonal = SurfaceIndex(original), bounding_box_diagonal(original)
         for level in LEVELS:
-            for pair in test.fresh_pairs(level, seed=2000 + LEVELS.index(level), draws=args.draws, names=[name]):
+            for pair in test.fresh_pairs(level, seed=test_seed(level), draws=args.draws, names=[name]):
                 run_all(name, pair.noisy, original, index, diagonal, level, pair.draw, "fresh")
     for pair in test:
         index, diagonal = SurfaceIndex(pair.original), bounding_box_diagonal(pair.original)

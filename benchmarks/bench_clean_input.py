@@ -20,8 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_quality import load_any, model_sha256
 from benchmarks.common import meshes_or_say_why, result_name, write_results
+from benchmarks.quality_bars import model_and_about, test_seed
 from jaxdenoise import facet_graph, mesh, metrics, pipeline
 from jaxdenoise.datasets import CNRDataset
 
@@ -60,15 +60,14 @@ def main(argv=None) -> int:
     names = args.test_meshes.split(",") if args.test_meshes else sorted(test.originals)
     models = []  # (params, config, what the rows say of the model)
     for path in args.models or [None]:
-        params, config, described = load_any(path)
-        models.append((params, config, {"model": described, "sha256": model_sha256(path),
-                                        "head_sees_normal": config.head_sees_normal}))
+        params, config, about = model_and_about(path)
+        models.append((params, config, {**about, "head_sees_normal": config.head_sees_normal}))
     rows = []
     for name in names:  # each mesh, its creases and its noise once, for every model
         original = test.load_original(name)
         faces = np.asarray(original.faces)
         truth, g, near = normals_graph_and_creases(original)
-        noisy = next(iter(test.fresh_pairs("n1", seed=2000, draws=1, names=[name]))).noisy
+        noisy = next(iter(test.fresh_pairs("n1", seed=test_seed("n1"), draws=1, names=[name]))).noisy
         for params, config, about in models:
             common = {"mesh": name, "faces": len(faces), "model": about["model"], "sha256": about["sha256"],
                       "near_crease_share": float(near.mean())}

@@ -3,9 +3,9 @@
 For each mesh: preprocessing (prepare + facet graph + Graclus hierarchy + features + padding),
 the network forward pass (random weights), 60 vertex-update iterations, the bilateral refinement
 after the update and the two settings of the adaptive one that ``denoise`` runs by default (and
-its flat share), each as the median of
-warm runs, plus cold compile times; and the peak resident memory of a whole ``denoise`` call,
-measured in a fresh process per mesh so that earlier meshes do not inflate it.
+its flat share), each as the median of warm runs, plus cold compile times; and the peak resident
+memory of a whole ``denoise`` call, measured in a fresh process per mesh so that earlier meshes
+do not inflate it.
 
     python -m benchmarks.bench_core            # writes benchmarks/results/core.json
     python -m benchmarks.bench_core --quick    # one repeat, the two smaller meshes
@@ -14,6 +14,7 @@ measured in a fresh process per mesh so that earlier meshes do not inflate it.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import subprocess
@@ -25,7 +26,8 @@ import trimesh
 
 from benchmarks.common import median_seconds, meshes_or_say_why, timed, write_results
 from jaxdenoise import graph, mesh, refinement, unet, vertex_update
-from jaxdenoise.pipeline import DenoiseOptions, _apply, network_inputs
+from jaxdenoise.features import network_inputs
+from jaxdenoise.pipeline import DenoiseOptions, apply_network
 
 MESHES = {
     "sharp_sphere": "synthetic/test/original/sharp_sphere.obj",
@@ -62,14 +64,14 @@ def bench_mesh(name: str, m: trimesh.Trimesh, repeats: int, params, config) -> l
     device_h = graph.to_device(inputs.hierarchy)
     features = inputs.features
 
-    forward = lambda: _apply(params, features, device_h, config).block_until_ready()
+    forward = lambda: apply_network(params, features, device_h, config).block_until_ready()
     t_cold, _ = timed(forward)
     t_fwd, _ = median_seconds(forward, repeats=repeats)
     row("forward_first_call", t_cold, "s", what="compile (or persistent-cache load) + one run")
     row("forward", t_fwd, "s")
 
     normals = np.empty((n, 3))
-    normals[inputs.order] = np.asarray(_apply(params, features, device_h, config))[:n]
+    normals[inputs.order] = np.asarray(apply_network(params, features, device_h, config))[:n]
     update = lambda: vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=60)
     t_cold_vu, _ = timed(update)
     t_vu, _ = median_seconds(update, repeats=repeats)
@@ -143,7 +145,7 @@ def main(argv=None):
         for r in rows:
             if r["mesh"] == name:
                 print(f"  {r['metric']:<26} {r['value']:10.3f} {r['unit']}  {r.get('patch_faces', '')}")
-    path = write_results("core", rows, {"repeats": repeats, "options": DenoiseOptions().__dict__})
+    path = write_results("core", rows, {"repeats": repeats, "options": dataclasses.asdict(DenoiseOptions())})
     print(f"wrote {path}")
     return 0
 

@@ -1,19 +1,19 @@
-"""The two settings of ``denoise`` that trade time or smoothing for accuracy, chosen on meshes
-the model was not trained on and the test set never sees: how to average the network over
-orientations of its frame (``DenoiseOptions.frame_averaging``), and how many vertex-update
+"""The two settings of ``denoise`` that trade time or smoothing for accuracy, chosen on training
+meshes, which the test set's scores then do not choose: whether to average the network over the
+sign choices of its frame (``DenoiseOptions.frame_averaging``), and how many vertex-update
 iterations to run (``DenoiseOptions.iterations``).
 
-    python -m benchmarks.bench_inference_options [--model PATH] [--averaging none,signs,random8]
-        [--iterations 5,10,15,20,30,45,60,100] [--split validation|fit|train]
+    python -m benchmarks.bench_inference_options [--model PATH] [--averaging none,signs]
+        [--iterations 5,10,15,20,30,45,60,100] [--split validation|fit|train] [--name NAME]
 
 The network's normals depend on the orientation of the frame it works in. Its principal axes
 are defined only up to their signs, which the frame picks by the third moments, arbitrarily
 where a shape is nearly symmetric; ``signs`` averages the unit normals over all four
-right-handed choices (four passes). ``randomK`` averages over the frame and K - 1 random
-rotations of it; ``none`` is one pass. The choice is made here, on the training meshes the
-bundled lineage held back for validation (``bench_generalisation``'s split: 3 meshes, seed 0),
-with one fresh noise draw per level that no other benchmark uses, so the test set's scores do
-not choose it.
+right-handed choices (four passes), ``none`` is one pass. The meshes: by default the training
+meshes the bundled model's stages held back for validation (the ``bundled`` configuration's
+split), with one fresh noise draw per level that no other benchmark uses; ``--split train`` (all
+the training meshes, ``--name inference_options_train``) is where ``denoise``'s iterations were
+chosen.
 
 The paper runs 60 iterations of the vertex update, "chosen empirically as increasing it further
 has no visible effect for most use cases" (section 6.3). With normals that are not exact, each
@@ -23,10 +23,10 @@ Per mesh, level and averaging: the mean angular error of the raw normals, and af
 of vertex-update iterations the mean angular error and the mean distance of the vertices to the
 clean surface (a smaller angular error bought by leaving the vertices noisier would show there);
 their means over the cases. Per averaging: the warm time of a whole ``denoise`` call on the
-largest of the meshes (median of 3), and its ratio to the first averaging listed, measured in
-the same run.
+largest of the meshes, and its ratio to the first averaging listed, measured in the same run.
+The refinement after the update is left out here (``bench_refinement`` chooses it).
 
-Writes ``benchmarks/results/inference_options.json``.
+Writes ``benchmarks/results/NAME.json`` (default NAME: inference_options).
 """
 
 from __future__ import annotations
@@ -37,28 +37,40 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_generalisation import split_names
-from benchmarks.bench_quality import LEVELS, model_and_about
 from benchmarks.common import meshes_or_say_why, result_name, write_results
-from jaxdenoise import mesh, metrics, pipeline, vertex_update
+from benchmarks.quality_bars import LEVELS, model_and_about
+from experiments.configs import get_config
+from jaxdenoise import mesh, metrics, pipeline, training, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 
 SEED = 5000  # noise seeds 5000 + level index: draws no other benchmark uses
 TIMING_RUNS = 3
 
 
+def training_splits(root: Path) -> dict[str, list[str]]:
+    """``{"fit": [...], "validation": [...]}``: the names of the CNR training meshes that the
+    bundled model's stages trained on and held back (the ``bundled`` configuration's
+    ``validation_meshes`` and seed)."""
+    config = get_config("bundled")
+    # split_validation draws positions in a list sorted by name, as training's mesh list is, so the
+    # sorted names split as the training did without loading a mesh.
+    names = sorted(CNRDataset(root / "synthetic", "train").originals)
+    fit, held = training.split_validation(names, config.validation_meshes, config.train.seed)
+    return {"fit": fit, "validation": held}
+
+
 def model_and_training_meshes(model: Path | None, split: str):
     """``(params, config, about, root, names)`` for a benchmark that chooses an option of
-    ``denoise`` on the training meshes: the model (:func:`model_and_about`; the bundled one for
-    None), the reference meshes' folder, and the names of the ``split``: ``"validation"``, the 3
-    meshes the bundled lineage held back (``bench_generalisation``'s seeded draw), ``"fit"``, the
-    others, or ``"train"``, all of them. None, after saying why, where the meshes are absent."""
+    ``denoise`` on the training meshes: the model (:func:`benchmarks.quality_bars.model_and_about`;
+    the bundled one for None), the reference meshes' folder, and the names of the ``split``:
+    ``"validation"`` or ``"fit"`` (:func:`training_splits`), or ``"train"``, all of them. None,
+    after saying why, where the meshes are absent."""
     root = meshes_or_say_why()
     if root is None:
         return None
     pipeline.enable_compilation_cache()
     params, config, about = model_and_about(model)
-    splits = split_names(root, 3, 0)
+    splits = training_splits(root)
     names = sorted(splits["fit"] + splits["validation"]) if split == "train" else splits[split]
     return params, config, about, root, names
 
@@ -75,24 +87,21 @@ def whole_numbers(text: str) -> list[int]:
 
 
 def averaging_settings(text: str) -> list[str]:
-    """``"none,signs,random8"`` -> the same names, each ``none``, ``signs`` or ``randomK`` (K >= 1)."""
+    """``"none,signs"`` -> the same names, each one of ``pipeline.FRAME_AVERAGING``."""
     names = text.split(",")
     for name in names:
-        count = name[len("random"):]
-        if name not in ("none", "signs") and not (name.startswith("random") and count.isdigit() and int(count) >= 1):
-            raise argparse.ArgumentTypeError(f"averaging must be none, signs or randomK (K >= 1), got {name!r}")
+        if name not in pipeline.FRAME_AVERAGING:
+            raise argparse.ArgumentTypeError(
+                f"averaging must be one of {', '.join(pipeline.FRAME_AVERAGING)}, got {name!r}")
     return names
 
 
 def options_for(setting: str, iterations: int | None = None) -> pipeline.DenoiseOptions:
-    """``DenoiseOptions`` for an averaging setting name (``iterations``: denoise's default if None),
+    """``DenoiseOptions`` for an averaging setting (``iterations``: denoise's default if None),
     without the refinement after the vertex update."""
-    # The paper's pipeline: the refinement after the vertex update is chosen by bench_refinement.
     changes = {"refinement": "none"}
     if iterations is not None:
         changes["iterations"] = iterations
-    if setting.startswith("random"):
-        return pipeline.DenoiseOptions(frame_averaging="random", frame_rotations=int(setting[len("random"):]), **changes)
     return pipeline.DenoiseOptions(frame_averaging=setting, **changes)
 
 
@@ -132,8 +141,8 @@ def warm_seconds(params, config, noisy, setting: str) -> float:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
-    parser.add_argument("--averaging", type=averaging_settings, default=["none", "signs", "random8"],
-                        help="frame averaging settings: none, signs, randomK (default: none,signs,random8)")
+    parser.add_argument("--averaging", type=averaging_settings, default=list(pipeline.FRAME_AVERAGING),
+                        help="frame averaging settings, comma-separated (default: %s)" % ",".join(pipeline.FRAME_AVERAGING))
     parser.add_argument("--iterations", type=whole_numbers, default=[5, 10, 15, 20, 30, 45, 60, 100],
                         help="vertex-update iterations (default: 5,10,15,20,30,45,60,100)")
     parser.add_argument("--split", choices=("validation", "fit", "train"), default="validation",

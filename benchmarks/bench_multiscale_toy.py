@@ -17,6 +17,7 @@ For each budget of total iterations, the multi-scale schedules are the paper's p
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -60,7 +61,8 @@ def flatness(vertices: np.ndarray) -> dict[str, float]:
     return {"z_std": float(z.std()), "z_max_deviation": float(np.abs(z - z.mean()).max()), "z_mean": float(z.mean())}
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     vertices, faces = toy_mesh()
     n_face = int(faces.shape[0])
     start = time.perf_counter()

@@ -34,7 +34,7 @@ def timed(fn, repeats):
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser()
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="20k mesh only, 3 repeats")
     parser.add_argument("--layers", action="store_true", help="per-layer layout table at 100k faces")
     parser.add_argument("--repeats", type=int, default=5)
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
 
     from jaxdenoise import feast, mesh, unet
     from jaxdenoise.graph import to_device
-    from jaxdenoise.pipeline import network_inputs
+    from jaxdenoise.features import network_inputs
 
     config = unet.UNetConfig()
     params = unet.init_params(jax.random.key(0), config)

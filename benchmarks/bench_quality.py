@@ -1,32 +1,25 @@
-"""The shipped model against the issue's quality bar, on the same test cases as the baselines.
+"""The bundled model against the issue's quality bars, on the same test cases as the baselines.
 
     python -m benchmarks.bench_quality [--model PATH] [--draws 3] [--iterations N]
-        [--frame-averaging none|signs|random] [--frame-rotations K] [--refinement adaptive|bilateral|none]
+        [--frame-averaging none|signs] [--refinement adaptive|bilateral|none] [--name NAME]
 
 ``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
 package). Every ``synthetic/test`` original gets ``--draws`` fresh noise draws per level with the
 seeds of ``bench_baselines`` (so the noisy meshes are the very ones the baselines were scored
 on), plus the two real noisy test pairs. For each case: the network's raw normals and the mesh
-after the vertex update (``denoise``'s default options: one pass of the network, 15 iterations,
-then the adaptive refinement; or ``--iterations N``, ``--frame-averaging``, ``--refinement
-bilateral|none``, ``none`` being the paper's pipeline), by mean angular error (degrees) and
-vertex-to-surface distance (bounding-box diagonals), and the flat share of the mesh after the
-update, on which the adaptive refinement decides. The bars, from ``baselines.json``:
+after ``denoise``'s steps (one pass of the network, the vertex update, the refinement; each
+option ``denoise``'s default unless given), by mean angular error and vertex-to-surface
+distance, and the flat share of the mesh after the update, on which the adaptive refinement
+decides. ``--refinement none`` is the paper's pipeline (``--name quality_without_refinement``).
+The bars and how they are met: :mod:`benchmarks.quality_bars`.
 
-- per level, the fresh-noise mean after vertex updating at most 0.85 x the best tuned baseline's;
-- at n2, the mean over joint, part_Lp, screwdriver, nicolo and carter100K at most the mean of
-  the paper's own numbers on them (reference.md);
-- on each real noisy pair, below every baseline.
-
-Writes ``benchmarks/results/quality.json`` (every case, then one ``bar_*`` row per bar with
-``met``) and ``benchmarks/results/quality.md``.
+Writes ``benchmarks/results/NAME.json`` (every case, then one ``bar_*`` row per bar with
+``met``) and ``NAME.md`` (default NAME: quality).
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
-import json
 import sys
 import time
 from collections import defaultdict
@@ -35,73 +28,10 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS, meshes_or_say_why, result_name, write_results
-from jaxdenoise import baselines, mesh, metrics, pipeline, refinement, train, unet, vertex_update, weights
+from benchmarks.quality_bars import LEVELS, bars, model_and_about, test_seed, tuned_params
+from experiments.evaluation import bars_table
+from jaxdenoise import baselines, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset
-
-LEVELS = ("n1", "n2", "n3")
-RATIO = 0.85
-# Paper, CNR synthetic test set, intermediate noise (reference.md, "Numbers to beat").
-BUNDLED = Path(weights.__file__).parent / "weights" / weights.BUNDLED
-PAPER_N2 = {"joint": 1.81, "part_Lp": 2.33, "screwdriver": 3.15, "nicolo": 4.09, "carter100K": 5.63}
-
-
-def model_sha256(path: Path | None) -> str:
-    """The SHA-256 of a model file or checkpoint, or of the bundled model (``path`` None)."""
-    return hashlib.sha256((path or BUNDLED).read_bytes()).hexdigest()
-
-
-def load_any(path: Path | None) -> tuple[dict, unet.UNetConfig, str]:
-    """``(params, config, description)`` of a model file, a checkpoint, or the bundled model."""
-    if path is None:
-        bundled = weights.bundled_model()
-        if bundled is None:
-            raise SystemExit("no bundled model in this checkout: pass --model PATH")
-        return (*bundled, "bundled jaxdenoise/weights/model.msgpack")
-    from flax import serialization
-
-    data = path.read_bytes()
-    payload = serialization.msgpack_restore(data)
-    if "opt_state" in payload:  # a training checkpoint
-        run = train.saved_run(payload)
-        return run.params, run.network, f"checkpoint {path} at step {run.step}"
-    return (*weights.model_from_bytes(data, str(path)), f"model {path}")
-
-
-def model_and_about(path: Path | None) -> tuple[dict, unet.UNetConfig, dict]:
-    """``(params, config, about)``: :func:`load_any`, with the fields that name the model in a
-    results row (its description and the SHA-256 of its file)."""
-    params, config, described = load_any(path)
-    return params, config, {"model": described, "sha256": model_sha256(path)}
-
-
-def baseline_means(names: list[str]) -> tuple[dict, dict]:
-    """``({level: (name, fresh mean over the meshes ``names``)} of the best baseline,
-    {(mesh, baseline): real value})``. Means are over meshes of per-mesh means over draws, as
-    for the model."""
-    rows = json.loads((RESULTS / "baselines.json").read_text())["rows"]
-    fresh = defaultdict(list)
-    real = {}
-    for r in rows:
-        if r["metric"] != "angular_error" or r["baseline"] == "noisy":
-            continue
-        if r["source"] == "fresh" and r["mesh"] in names:
-            fresh[(r["level"], r["baseline"], r["mesh"])].append(r["value"])
-        else:
-            real[(r["mesh"], r["baseline"])] = r["value"]
-    best = {}
-    for level in LEVELS:
-        per_mesh = defaultdict(list)
-        counts = defaultdict(int)
-        for (lv, b, _), values in fresh.items():
-            if lv == level:
-                per_mesh[b].append(np.mean(values))
-                counts[b] += len(values)
-        # sd_filter is scored on one draw only: compare only baselines scored on every draw.
-        full = max(counts.values())
-        means = {b: float(np.mean(v)) for b, v in per_mesh.items() if counts[b] == full and len(v) == len(names)}
-        name = min(means, key=means.get)
-        best[level] = (name, means[name])
-    return best, real
 
 
 def main(argv=None) -> int:
@@ -114,9 +44,6 @@ def main(argv=None) -> int:
     parser.add_argument("--frame-averaging", choices=pipeline.FRAME_AVERAGING,
                         default=pipeline.DenoiseOptions().frame_averaging,
                         help="DenoiseOptions.frame_averaging (default: %(default)s, denoise's default)")
-    parser.add_argument("--frame-rotations", type=int, default=pipeline.DenoiseOptions().frame_rotations,
-                        help="orientations for --frame-averaging random (DenoiseOptions.frame_rotations; "
-                             "default: %(default)s, denoise's default)")
     parser.add_argument("--refinement", choices=refinement.REFINEMENTS, default=pipeline.DenoiseOptions().refinement,
                         help="DenoiseOptions.refinement after the vertex update (default: %(default)s, denoise's "
                              "default; none: the paper's pipeline)")
@@ -129,17 +56,16 @@ def main(argv=None) -> int:
     if args.iterations < 0:
         parser.error(f"--iterations must be >= 0, got {args.iterations}")
     options = pipeline.DenoiseOptions(iterations=args.iterations, frame_averaging=args.frame_averaging,
-                                      frame_rotations=args.frame_rotations, refinement=args.refinement)
-    params, config, described = load_any(args.model)
+                                      refinement=args.refinement)
+    params, config, about = model_and_about(args.model)
+    described = about["model"]
     if config.multi_scale:
         parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "
                      "denoise's default (experiments.unregistered scores multi-scale ones)")
-    digest = model_sha256(args.model)
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
     bilateral = baselines.get("bilateral")
-    bilateral_params = {t["level"]: t["params"] for t in json.loads((RESULTS / "baselines.json").read_text())[
-        "tuning"]["results"] if t["baseline"] == "bilateral"}
+    bilateral_params = tuned_params("bilateral")
     rows = []
 
     def run(name, noisy, original, index, diagonal, level, draw, source):
@@ -152,7 +78,7 @@ def main(argv=None) -> int:
         # What the adaptive refinement decides on (recorded for every refinement, outside the timing).
         flat = refinement.flat_share(vertices, prepared.faces)
         start_refinement = time.perf_counter()
-        vertices = pipeline.refine_result(vertices, prepared.faces, options)
+        vertices = refinement.run(options.refinement, vertices, prepared.faces)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
         seconds = update_seconds + time.perf_counter() - start_refinement
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
@@ -182,67 +108,21 @@ def main(argv=None) -> int:
         original = test.load_original(name)
         index, diagonal = metrics.SurfaceIndex(original), metrics.bounding_box_diagonal(original)
         for level in LEVELS:
-            for pair in test.fresh_pairs(level, seed=2000 + LEVELS.index(level), draws=args.draws, names=[name]):
+            for pair in test.fresh_pairs(level, seed=test_seed(level), draws=args.draws, names=[name]):
                 run(name, pair.noisy, original, index, diagonal, level, pair.draw, "fresh")
     for pair in test:
         index, diagonal = metrics.SurfaceIndex(pair.original), metrics.bounding_box_diagonal(pair.original)
         run(pair.name, pair.noisy, pair.original, index, diagonal, pair.level, "file", "real")
 
     rows += bars(rows, names)
-    extra = {"model": described, "sha256": digest, "network": {k: v for k, v in config.__dict__.items()},
-             "draws": args.draws, "iterations": options.iterations, "frame_averaging": options.frame_averaging,
-             "frame_rotations": options.frame_rotations, "refinement": options.refinement}
+    extra = {**about, "network": config.to_dict(), "draws": args.draws, "iterations": options.iterations,
+             "frame_averaging": options.frame_averaging, "refinement": options.refinement}
     path = write_results(args.name, rows, extra)
     (RESULTS / f"{args.name}.md").write_text(markdown(
         rows, f"{described}; {options.iterations} vertex-update iterations, frame averaging {options.frame_averaging}"
-        + (f" ({options.frame_rotations} orientations)" if options.frame_averaging == "random" else "")
-        + f", refinement {options.refinement}"))
+        f", refinement {options.refinement}"))
     print(f"wrote {path} and {RESULTS / (args.name + '.md')}")
     return 0
-
-
-def bars(rows: list[dict], names: list[str]) -> list[dict]:
-    """One row per bar of the issue, with the model's value, the bar and whether it is met."""
-    best, real = baseline_means(names)
-    error = defaultdict(list)
-    for r in rows:
-        if r["metric"] == "angular_error":
-            error[(r["source"], r["mesh"], r["level"])].append(r["value"])
-    out = []
-    for level in LEVELS:
-        per_mesh = [np.mean(v) for (s, m, lv), v in error.items() if s == "fresh" and lv == level]
-        if not per_mesh:
-            continue
-        value, (name, baseline) = float(np.mean(per_mesh)), best[level]
-        out.append({"metric": "bar_fresh_vs_best_baseline", "value": value, "unit": "deg", "mesh": "all",
-                    "faces": None, "level": level, "bar": RATIO * baseline, "best_baseline": name,
-                    "best_baseline_value": baseline, "ratio": value / baseline, "met": value <= RATIO * baseline})
-    paper = [m for m in PAPER_N2 if ("fresh", m, "n2") in error]
-    if len(paper) == len(PAPER_N2):
-        value = float(np.mean([np.mean(error[("fresh", m, "n2")]) for m in paper]))
-        bar = float(np.mean(list(PAPER_N2.values())))
-        out.append({"metric": "bar_paper_n2_meshes", "value": value, "unit": "deg", "mesh": ",".join(paper),
-                    "faces": None, "level": "n2", "bar": bar, "met": value <= bar,
-                    "per_mesh": {m: float(np.mean(error[("fresh", m, "n2")])) for m in paper}, "paper": PAPER_N2})
-    for (source, mesh_name, level), values in error.items():
-        if source != "real":
-            continue
-        others = {b: v for (m, b), v in real.items() if m == mesh_name}
-        name = min(others, key=others.get)
-        out.append({"metric": "bar_real_pair_vs_every_baseline", "value": values[0], "unit": "deg",
-                    "mesh": mesh_name, "faces": None, "level": level, "bar": others[name], "best_baseline": name,
-                    "met": values[0] < others[name]})
-    return out
-
-
-def bars_table(rows: list[dict]) -> list[str]:
-    """The Markdown table of the ``bar_*`` rows (used here, in the summary and in the model card)."""
-    lines = ["| bar | level | model | bar | best baseline | met |", "|---|---|---|---|---|---|"]
-    for r in rows:
-        if r["metric"].startswith("bar_"):
-            lines.append(f"| {r['metric'][4:]} {r['mesh']} | {r['level']} | {r['value']:.2f} | {r['bar']:.2f} | "
-                         f"{r.get('best_baseline', 'paper')} | {'yes' if r['met'] else 'no'} |")
-    return lines
 
 
 def markdown(rows: list[dict], described: str) -> str:
@@ -251,7 +131,7 @@ def markdown(rows: list[dict], described: str) -> str:
         if not r["metric"].startswith("bar_"):
             table[(r["source"], r["mesh"], r["level"], r["metric"])].append(r["value"])
     keys = sorted({k[:3] for k in table}, key=lambda k: (k[0] != "fresh", k[2], k[1]))
-    lines = ["# The shipped model on the test set", "", f"Model: {described}. Generated by "
+    lines = ["# The model on the test set", "", f"Model: {described}. Generated by "
              "benchmarks/bench_quality.py; the fresh noise is the one `bench_baselines` scored.", "",
              "## Bars", ""] + bars_table(rows)
     lines += ["", "## Per mesh (mean over draws)", "",

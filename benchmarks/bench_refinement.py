@@ -15,10 +15,10 @@ The adaptive refinement: each case's flat share (:func:`jaxdenoise.refinement.fl
 mesh after the vertex update), then the threshold and the two settings (one above it, one at or
 below) with the lowest mean angular error over the cases, the one
 :data:`jaxdenoise.refinement.ADAPTIVE` must hold (a test checks it). How well either choice carries
-to meshes it was not chosen on: leave one mesh out (its three levels), choose on the other 23,
-score the one left out, over all 24 (rows ``*_left_out``).
+to meshes it was not chosen on: leave one mesh out (its three levels), choose on the others,
+score the one left out, over all of them (rows ``*_left_out``).
 
-Writes ``benchmarks/results/refinement_train.json``.
+Writes ``benchmarks/results/NAME.json`` (default NAME: refinement_train).
 """
 
 from __future__ import annotations
@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_inference_options import SEED, model_and_training_meshes
-from benchmarks.bench_quality import LEVELS
 from benchmarks.common import result_name, write_results
+from benchmarks.quality_bars import LEVELS
 from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 

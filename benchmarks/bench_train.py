@@ -2,8 +2,8 @@
 
     python -m benchmarks.bench_train [--sizes 5000 10000 20000] [--sampled 4000] [--repeats 5]
 
-Patches are grown breadth-first from a random face of a real training mesh (julius, 72k faces,
-by default), as :class:`jaxdenoise.train.ExampleSource` does. Rows per size: the cold first step
+Patches are grown breadth-first from a random face of a real training mesh (julius by default),
+as :class:`jaxdenoise.training.examples.ExampleSource` does. Rows per size: the cold first step
 (compile), the median of warm steps (a fresh rotation and fresh sampled rows each, as in
 training), steps per second, and the numpy preparation of one example (noise, patch, hierarchy,
 padding). Writes benchmarks/results/train.json. Skips (exit 0, no file) without the meshes.
@@ -21,7 +21,7 @@ from benchmarks.common import meshes_or_say_why, write_results
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser()
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--mesh", default="synthetic/train/original/julius.obj")
     parser.add_argument("--sizes", type=int, nargs="+", default=[5000, 10000, 20000])
     parser.add_argument("--sampled", type=int, nargs="+", default=[4000])
@@ -33,29 +33,33 @@ def main(argv=None) -> int:
 
     import jax.numpy as jnp
 
-    from jaxdenoise import io, train
+    from jaxdenoise import io
+    from jaxdenoise.training import TrainConfig, training_mesh
+    from jaxdenoise.training.checkpoint import init_state
+    from jaxdenoise.training.examples import ExampleSource
+    from jaxdenoise.training.losses import make_optimizer, make_train_step, random_rotation, sample_rows
 
     path = root / args.mesh
-    m = train.training_mesh(path.stem, io.load_mesh(path))
+    m = training_mesh(path.stem, io.load_mesh(path))
     rows_out = []
     for size in args.sizes:
         for sampled in args.sampled:
-            config = train.TrainConfig(patch_faces=size, sampled_faces=sampled, levels=("n2",))
-            source = train.ExampleSource([m], config)
+            config = TrainConfig(patch_faces=size, sampled_faces=sampled, levels=("n2",))
+            source = ExampleSource([m], config)
             prep = []
             for k in range(3):
                 start = time.perf_counter()
                 example = source.build(k)
                 prep.append(time.perf_counter() - start)
-            optimizer = train.make_optimizer(config)
-            state = train.init_state(config, optimizer)
-            step = train.make_train_step(optimizer, config.network)
+            optimizer = make_optimizer(config)
+            state = init_state(config, optimizer)
+            step = make_train_step(optimizer, config.network)
             rng = np.random.default_rng(0)
             params, opt_state = state.params, state.opt_state
             times = []
             for i in range(args.repeats + 1):
-                rotation = jnp.asarray(train.random_rotation(rng), dtype=jnp.float32)
-                rows, weights = train.sample_rows(example.valid, sampled, rng)
+                rotation = jnp.asarray(random_rotation(rng), dtype=jnp.float32)
+                rows, weights = sample_rows(example.valid, sampled, rng)
                 start = time.perf_counter()
                 params, opt_state, loss = step(
                     params, opt_state, jnp.asarray(example.features), example.hierarchy, rotation,

@@ -5,20 +5,22 @@
 ``python -m experiments.unregistered`` writes one report per run, and the later runs trained only
 the multi-scale variant (restarting from the committed standard model), so no single report
 holds every variant. This benchmark denoises the test cases of those runs (the procedural test
-shapes and noise draws of ``--config unregistered_he``) with the committed models of
-``experiments/checkpoints/unregistered_he/``, each followed by the vertex update it was trained
+shapes and noise draws of the ``unregistered`` configuration) with the committed models of
+``experiments/checkpoints/unregistered/``, each followed by the vertex update it was trained
 with:
 
-- ``standard``: the angle loss; eq. 6 with 60 iterations;
+- ``standard``: the angle loss; eq. 6 with the configuration's iterations;
 - ``chamfer``: the same model refined through eq. 6 by the Chamfer loss (paper 6.4);
 - ``chamfer + multi-scale A-B-C (heads)``: both extensions (6.4-6.5); eq. 9-10 with A, B and C
   iterations from coarsest to finest, with direct (the paper's) or residual coarse heads.
 
-Each model's rows should equal those in its run's ``results.json``: the rows
+Each model's rows should equal those in the report of the run that trained it
+(``benchmarks/results/RUN/results.json``, :data:`VARIANTS`): the rows
 ``max_relative_difference_to_run`` say how closely the committed files reproduce them.
 ``--refinement bilateral`` or ``adaptive`` (``denoise``'s default) follows every update with that
 refinement (:mod:`jaxdenoise.refinement`, chosen with the bundled single-scale model), to measure
-what it does to these models; the runs did not use it, so there are no rows to reproduce then.
+what it does to these models; the runs did not use it, so there are no rows to reproduce then
+(``--refinement adaptive --name unregistered_figure12_adaptive``).
 Writes ``benchmarks/results/NAME.json`` (default ``unregistered_figure12``: rows per case, then
 means), ``.md`` (tables) and ``.svg`` (vertex distance and angular error by noise level).
 """
@@ -32,10 +34,13 @@ import sys
 from benchmarks.common import REPO, RESULTS, result_name, write_results
 from experiments import evaluation, synthetic, unregistered
 from experiments.configs import get_config
-from jaxdenoise import pipeline, refinement, train, weights
+from jaxdenoise import pipeline, refinement, weights
+from jaxdenoise.training import TrainConfig
 
-MODELS = REPO / "experiments" / "checkpoints" / "unregistered_he"
-# label -> (model file, multi-scale schedule or None for the single-scale update, the run that trained it)
+MODELS = REPO / "experiments" / "checkpoints" / "unregistered"
+CONFIG = "unregistered"  # its test cases are those of every run below
+# label -> (model file, multi-scale schedule or None for the single-scale update, the run that
+# trained it: its report's folder in benchmarks/results, named after the configuration of its day)
 VARIANTS = {
     "standard": ("standard.msgpack", None, "unregistered_he"),
     "chamfer": ("chamfer.msgpack", None, "unregistered_he"),
@@ -56,7 +61,7 @@ def models() -> dict:
         params, network = weights.load_model(MODELS / file)
         if network.multi_scale != (schedule is not None):
             raise ValueError(f"{file}: multi_scale={network.multi_scale}, but the table gives it schedule {schedule}")
-        config = train.TrainConfig(network=network, **({"multiscale_iterations": schedule} if schedule else {}))
+        config = TrainConfig(network=network, **({"multiscale_iterations": schedule} if schedule else {}))
         out[label] = (params, config)
     return out
 
@@ -82,7 +87,7 @@ def main(argv=None) -> int:
     parser.add_argument("--name", type=result_name, default="unregistered_figure12")
     args = parser.parse_args(argv)
     pipeline.enable_compilation_cache()
-    config = get_config("unregistered_he")
+    config = get_config(CONFIG)
     _, test = synthetic.load_data(config)
     cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
     options = pipeline.DenoiseOptions(iterations=config.vertex_iterations, patch_faces=config.inference_patch_faces,

@@ -26,6 +26,7 @@ The issue's bar: a training step on a 20k-face patch fits in 8 GB.
 
 from __future__ import annotations
 
+import argparse
 import json
 import subprocess
 import sys
@@ -43,12 +44,13 @@ def child(variant: str) -> dict:
     import trimesh
 
     from benchmarks.common import median_seconds, meshes_dir, peak_rss_gib
-    from jaxdenoise import chamfer, graph, implicit_update, mesh, noise, pipeline, unet, vertex_update
+    from jaxdenoise import chamfer, graph, implicit_update, mesh, noise, unet, vertex_update
+    from jaxdenoise.features import network_inputs
 
     prepared = mesh.prepare(trimesh.load(meshes_dir() / MESH, process=False, force="mesh"))
     clean, faces = prepared.vertices, prepared.faces
     noisy = np.asarray(noise.add_noise((clean, faces), "n2", seed=0).vertices)
-    inputs = pipeline.network_inputs(noisy, faces)
+    inputs = network_inputs(noisy, faces)
     n_face_pad = inputs.features.shape[0]
     vertices, padded_faces, face_mask = vertex_update.pad_mesh(noisy, faces[inputs.order], n_face_pad=n_face_pad)
     target = graph.pad_rows(clean, vertices.shape[0])
@@ -94,9 +96,12 @@ def child(variant: str) -> dict:
             "noisy_error": float(np.linalg.norm(noisy - clean, axis=1).mean())}
 
 
-def main() -> int:
-    if len(sys.argv) == 3 and sys.argv[1] == "--child":
-        print(json.dumps(child(sys.argv[2])))
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--child", choices=VARIANTS, help=argparse.SUPPRESS)  # one variant, in its own process
+    args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(args.child)))
         return 0
     from benchmarks.common import meshes_dir, write_results
 

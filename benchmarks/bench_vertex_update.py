@@ -8,6 +8,7 @@ face normals (the work per iteration does not depend on the normals' values).
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 
@@ -29,7 +30,8 @@ ITERATIONS = 60
 REPEATS = 7
 
 
-def main() -> int:
+def main(argv=None) -> int:
+    argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter).parse_args(argv)
     root = meshes_dir()
     if root is None:
         print("reference meshes not found (set JAXDENOISE_MESHES or place ../shared/meshes)")

@@ -1,5 +1,6 @@
-"""Before/after pictures of the real scans (no ground truth): the input, the shipped model, and
-bilateral normal filtering (the best tuned baseline; its n1 parameters, the mildest level).
+"""Before/after pictures of the real scans (no ground truth): the input, the bundled model (or
+``--model``), and bilateral normal filtering (the best tuned baseline; its n1 parameters, the
+mildest level).
 
     python -m benchmarks.render_scans [--model PATH] [--size 520]
 
@@ -13,15 +14,14 @@ stay sharp), and the seconds each method took.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from benchmarks.bench_quality import load_any
 from benchmarks.common import RESULTS, meshes_or_say_why, write_results
+from benchmarks.quality_bars import model_and_about, tuned_params
 from jaxdenoise import baselines, io, mesh, pipeline, render
 
 # A view per scan that shows its relief (elevation, azimuth in degrees); the angel relief faces -z, head towards -y.
@@ -41,11 +41,6 @@ def roughness(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.degrees(np.arccos(cosine)).mean())
 
 
-def bilateral_parameters() -> dict:
-    tuning = json.loads((RESULTS / "baselines.json").read_text())["tuning"]["results"]
-    return next(t["params"] for t in tuning if t["baseline"] == "bilateral" and t["level"] == "n1")
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
@@ -54,10 +49,10 @@ def main(argv=None) -> int:
     root = meshes_or_say_why()
     if root is None:
         return 0
-    params, config, described = load_any(args.model)
+    params, config, about = model_and_about(args.model)
     pipeline.enable_compilation_cache()
     bilateral = baselines.get("bilateral")
-    chosen = bilateral_parameters()
+    chosen = tuned_params("bilateral")["n1"]
     out = RESULTS / "scans"
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -85,7 +80,7 @@ def main(argv=None) -> int:
                 rows.append({"metric": "seconds", "value": seconds, "unit": "s", "method": method, **common})
         print(f"{name}: roughness {rows[-5]['value']:.2f} -> jaxdenoise {rows[-4]['value']:.2f}, bilateral "
               f"{rows[-2]['value']:.2f} deg; wrote {picture}", flush=True)
-    path = write_results("scans", rows, {"model": described, "bilateral_params": chosen,
+    path = write_results("scans", rows, {**about, "bilateral_params": chosen,
                                          "panels": "input | jaxdenoise | bilateral"})
     print(f"wrote {path}")
     return 0

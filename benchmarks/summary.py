@@ -1,4 +1,6 @@
-"""Writes benchmarks/RESULTS.md from the committed result files, so every quoted number is a row.
+"""Writes benchmarks/RESULTS.md from the committed result files: one short section per product
+benchmark, naming the command that wrote each file and the machine and date it records, so every
+number quoted there is a row of a file.
 
     python -m benchmarks.summary
 """
@@ -7,27 +9,32 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import defaultdict
 
 import numpy as np
 
-from benchmarks.bench_quality import bars_table
 from benchmarks.bench_refinement import label as setting_label
 from benchmarks.common import REPO, RESULTS
+from benchmarks.quality_bars import LEVELS
+from experiments.evaluation import bars_table
+from jaxdenoise import weights
+from jaxdenoise.options import FRAME_AVERAGING
 
-# (result file, metric, label, target or None): the core pipeline's targets from issue 2.
+OUT = REPO / "benchmarks" / "RESULTS.md"
+
+# (metric, label, {mesh: target} or None): the core pipeline's rows, with issue 2's targets.
 CORE = [
-    ("preprocessing", "preprocessing (prepare, facet graph, Graclus hierarchy, features, padding)", {"carter100K": 1.0, "iron": 2.0}),
+    ("preprocessing", "preprocessing (prepare, facet graph, Graclus hierarchy, features, padding)",
+     {"carter100K": 1.0, "iron": 2.0}),
     ("forward", "network forward pass, warm", {"carter100K": 3.0}),
     ("forward_first_call", "network forward pass, first call (compile + run)", None),
-    ("vertex_update", "60 vertex-update iterations, warm", {"carter100K": 0.5}),
-    ("vertex_update_first_call", "60 vertex-update iterations, first call", None),
-    ("refinement", "the bilateral refinement after the vertex update (one pass, 15 iterations), warm", None),
-    ("refinement_flat_share", "the adaptive refinement's flat share of the updated mesh, warm", None),
-    ("refinement_adaptive_flat", "the adaptive refinement's flat setting (three passes, 15 iterations), warm", None),
-    ("refinement_adaptive_general", "the adaptive refinement's general setting (one pass, 5 iterations), warm", None),
+    ("vertex_update", "vertex update (the paper's 60 iterations), warm", {"carter100K": 0.5}),
+    ("refinement", "bilateral refinement (`refinement.REFINEMENT`), warm", None),
+    ("refinement_adaptive_flat", "adaptive refinement, flat setting, warm", None),
+    ("refinement_adaptive_general", "adaptive refinement, general setting, warm", None),
     ("denoise_warm", "whole `denoise`, warm", None),
-    ("denoise_cold_process", "whole `denoise`, first call in a fresh process (compiles)", None),
-    ("denoise_peak_rss", "peak resident memory of a process running `denoise` twice", {"iron": 4.0}),
+    ("denoise_cold_process", "whole `denoise`, first call in a fresh process", None),
+    ("denoise_peak_rss", "peak memory of a process running `denoise` twice", {"iron": 4.0}),
 ]
 
 
@@ -37,6 +44,7 @@ def load(name: str) -> dict | None:
 
 
 def header(result: dict) -> str:
+    """The command that wrote a results file, and the machine and date it records."""
     m = result["machine"]
     load_avg = m.get("load_average_1_5_15min")
     extra = f", load average {load_avg[0]} when written" if load_avg else ""
@@ -44,78 +52,186 @@ def header(result: dict) -> str:
             f"JAX {m['jax']} on {m['jax_backend']}{extra}), {result['date']}")
 
 
-def core_table(result: dict) -> list[str]:
+def section(title: str, name: str, result: dict, what: str) -> list[str]:
+    return [f"## {title} (`{name}.json`)", "", header(result), "", what, ""]
+
+
+def table(head: list[str], rows: list[list]) -> list[str]:
+    return (["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+            + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows] + [""])
+
+
+def pick(rows: list[dict], **match) -> list[dict]:
+    return [r for r in rows if all(r.get(k) == v for k, v in match.items())]
+
+
+def value(rows: list[dict], **match) -> float:
+    found = pick(rows, **match)
+    return found[0]["value"] if found else float("nan")
+
+
+def core_section() -> list[str]:
+    result = load("core")
+    if not result:
+        return []
     rows = result["rows"]
     meshes = list(dict.fromkeys(r["mesh"] for r in rows))
     faces = {r["mesh"]: r["faces"] for r in rows}
-    lines = ["| metric | " + " | ".join(f"{m} ({faces[m]:,} faces)" for m in meshes) + " |",
-             "|---|" + "---|" * len(meshes)]
+    default_patches = result.get("options", {}).get("patch_faces")
+    body = []
     for metric, label, targets in CORE:
         cells = []
         for mesh in meshes:
-            found = [r for r in rows if r["mesh"] == mesh and r["metric"] == metric
-                     and r.get("patch_faces") in (None, result.get("options", {}).get("patch_faces"))]
-            if not found:
-                cells.append("")
-                continue
-            r = found[0]
-            cell = f"{r['value']:.2f} {r['unit']}"
-            if targets and mesh in targets:
-                cell += f" (target <= {targets[mesh]} {r['unit']})"
+            found = [r for r in pick(rows, mesh=mesh, metric=metric) if r.get("patch_faces") in (None, default_patches)]
+            cell = f"{found[0]['value']:.2f} {found[0]['unit']}" if found else ""
+            if found and targets and mesh in targets:
+                cell += f" (target <= {targets[mesh]} {found[0]['unit']})"
             cells.append(cell)
-        lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    return lines
+        body.append([label] + cells)
+    return section("Core pipeline, random weights", "core", result,
+                   "Medians of warm runs, with `denoise`'s default options.") + table(
+        ["step"] + [f"{m} ({faces[m]:,} faces)" for m in meshes], body)
 
 
-def options_section(name: str, where: str) -> list[str]:
-    """The table of ``bench_inference_options``: mean angular error by frame averaging and
-    vertex-update iterations, and the time of a whole ``denoise`` per averaging."""
-    options = load(name)
-    if not options:
-        return []
-    out = [f"## Inference options on {where} (`{name}.json`)", "", header(options), "",
-           "Mean angular error after the vertex update (degrees), over "
-           f"{', '.join(options['meshes'])} at n1-n3; rows: frame averaging (`DenoiseOptions.frame_averaging`; "
-           "randomK: the frame and K - 1 random rotations of it), columns: vertex-update iterations.", "",
-           "| frame averaging | " + " | ".join(str(i) for i in options["iterations"]) + " | denoise time |",
-           "|---|" + "---|" * (len(options["iterations"]) + 1)]
-    for setting in options["averaging"]:
-        value = {r["iterations"]: r["value"] for r in options["rows"]
-                 if r["metric"] == "angular_error_mean" and r["frame_averaging"] == setting}
-        timing = next(r for r in options["rows"] if r["metric"] == "denoise_seconds_warm" and r["frame_averaging"] == setting)
-        out.append(f"| {setting} | " + " | ".join(f"{value[i]:.3f}" for i in options["iterations"])
-                   + f" | {timing['value']:.2f} s ({timing['mesh']}, {timing['faces']:,} faces) |")
-    return out + [""]
-
-
-def refinement_section(name: str = "refinement_train") -> list[str]:
-    """The table of ``bench_refinement``: the best settings of the bilateral refinement after the
-    vertex update, and none, by mean angular error over the training meshes."""
-    result = load(name)
+def network_section() -> list[str]:
+    result = load("network")
     if not result:
         return []
-    means = {r["refinement"]: r for r in result["rows"] if r["metric"] == "angular_error_mean"}
-    distances = {r["refinement"]: r["value"] for r in result["rows"] if r["metric"] == "vertex_distance_mean"}
-    ranked = sorted(means, key=lambda k: means[k]["value"])
-    shown = ranked[:8] + ([] if "none" in ranked[:8] else ["none"])
-    cases = means["none"]["cases"]
-    out = [f"## Refinement after the vertex update, chosen on the training meshes (`{name}.json`)", "", header(result), "",
-           f"Mean over {cases} cases ({len(result['meshes'])} training meshes at n1-n3, one fresh draw each) after "
-           f"{result['vertex_iterations_before']} vertex-update iterations and the refinement "
-           f"(`DenoiseOptions.refinement`, `jaxdenoise.refinement`); the best {len(ranked[:8])} of "
-           f"{len(ranked) - 1} settings, and none.", "",
-           "| refinement | angular error (deg) | vertex distance (1e-3 of the diagonal) |", "|---|---|---|"]
-    out += [f"| {k} | {means[k]['value']:.3f} | {distances[k] * 1e3:.3f} |" for k in shown]
-    rows = {r["metric"]: r for r in result["rows"]}
-    adaptive = rows.get("adaptive_angular_error_mean")
-    if adaptive:
-        out += ["", f"Adaptive (`refinement=\"adaptive\"`): {setting_label(adaptive['flat'])} where the flat share of the "
-                f"updated mesh is above {adaptive['threshold']:.3f} ({adaptive['flat_cases']} of {cases} cases), else "
-                f"{setting_label(adaptive['general'])}: {adaptive['value']:.3f}. Chosen without the mesh scored (leave one "
-                f"mesh out): adaptive {rows['adaptive_angular_error_mean_left_out']['value']:.3f}, the best single "
-                f"setting {rows['single_angular_error_mean_left_out']['value']:.3f}. Vertex distance under the "
-                f"adaptive rule, from the per-case rows: {adaptive_distance(result['rows'], adaptive) * 1e3:.3f}."]
-    return out + [""]
+    rows = result["rows"]
+    meshes = list(dict.fromkeys(r["mesh"] for r in pick(rows, metric="forward_warm")))
+    body = [[f"{m} ({pick(rows, mesh=m)[0]['faces']:,})",
+             f"{value(rows, mesh=m, metric='forward_warm'):.2f}",
+             f"{value(rows, mesh=m, metric='forward_speedup_table_vs_edge_list'):.2f}x",
+             f"{value(rows, mesh=m, metric='forward_compile_cold'):.2f}",
+             f"{value(rows, mesh=m, metric='forward_compile_persistent_cache'):.2f}",
+             f"{value(rows, mesh=m, metric='peak_rss_after_forward'):.2f}"] for m in meshes]
+    out = section("FeaSt U-Net forward and backward", "network", result,
+                  "Random weights; seconds, warm unless said; per-layer layout rows in the file.") + table(
+        ["mesh (faces)", "forward", "neighbour table vs edge list", "compile", "compile, persistent cache",
+         "peak RSS (GiB)"], body)
+    grad = pick(rows, metric="value_and_grad_warm")
+    if grad:
+        out[-1:] = ["", f"Gradient of the angle loss on {grad[0]['sampled']:,} sampled faces of {grad[0]['mesh']}: "
+                    f"{grad[0]['value']:.2f} s warm.", ""]
+    return out
+
+
+def vertex_update_section() -> list[str]:
+    result = load("vertex_update")
+    if not result:
+        return []
+    rows = result["rows"]
+    meshes = list(dict.fromkeys(r["mesh"] for r in pick(rows, metric="update_vertices")))
+    body = [[m, f"{pick(rows, mesh=m)[0]['faces']:,}", f"{value(rows, mesh=m, metric='update_vertices'):.3f}",
+             f"{value(rows, mesh=m, metric='update_vertices_first_call'):.2f}",
+             f"{value(rows, mesh=m, metric='grad_remat'):.2f}"] for m in meshes]
+    iterations = pick(rows, metric="update_vertices")[0]["iterations"]
+    return section("Vertex update", "vertex_update", result,
+                   f"{iterations} iterations of eq. 6; seconds.") + table(
+        ["mesh", "faces", "warm", "first call", "gradient (recomputed steps), warm"], body)
+
+
+def coarsening_section() -> list[str]:
+    result = load("coarsening")
+    if not result:
+        return []
+    rows = result["rows"]
+    body = []
+    for mesh in dict.fromkeys(r["mesh"] for r in rows):
+        body.append([mesh, f"{pick(rows, mesh=mesh)[0]['faces']:,}",
+                     f"{value(rows, mesh=mesh, metric='matched_weight_ratio_vectorised_over_sequential'):.3f}",
+                     f"{value(rows, mesh=mesh, metric='level1_ratio', method='vectorised'):.2f}, "
+                     f"{value(rows, mesh=mesh, metric='level2_ratio', method='vectorised'):.2f}",
+                     f"{value(rows, mesh=mesh, metric='hierarchy_time', method='vectorised'):.3f} / "
+                     f"{value(rows, mesh=mesh, metric='hierarchy_time', method='sequential'):.3f}"])
+    return section("Graclus coarsening, vectorised against the sequential reference", "coarsening", result,
+                   "Matched weight of the first step (eq. 3-4), node ratio per level, and the time of the "
+                   "three-level hierarchy (seconds).") + table(
+        ["mesh", "faces", "matched weight, vectorised / sequential", "level ratios", "hierarchy time"], body)
+
+
+def train_section() -> list[str]:
+    result = load("train")
+    if not result:
+        return []
+    rows = result["rows"]
+    body = []
+    for r in pick(rows, metric="train_step_warm"):
+        at = dict(faces=r["faces"], sampled_faces=r["sampled_faces"])
+        body.append([f"{r['faces']:,}", f"{r['sampled_faces']:,}", f"{r['value']:.2f}",
+                     f"{value(rows, metric='train_steps_per_second', **at):.2f}",
+                     f"{value(rows, metric='train_step_first', **at):.1f}",
+                     f"{value(rows, metric='example_preparation', **at):.2f}"])
+    mesh = rows[0]["mesh"] if rows else ""
+    return section("Training step", "train", result,
+                   f"Patches of {mesh}; one step is forward, backward and the Adam update; seconds.") + table(
+        ["patch faces", "sampled faces", "warm step", "steps/s", "first step", "example preparation"], body)
+
+
+def baselines_section() -> list[str]:
+    result = load("baselines")
+    if not result:
+        return []
+    per_mesh = defaultdict(list)
+    for r in pick(result["rows"], metric="angular_error"):
+        key = (r["level"], r["baseline"]) if r["source"] == "fresh" else (f"{r['mesh']}_{r['level']}", r["baseline"])
+        per_mesh[key + (r["mesh"],)].append(r["value"])
+    means = defaultdict(list)
+    for (column, baseline, _), values in per_mesh.items():
+        means[(column, baseline)].append(np.mean(values))
+    baselines = list(dict.fromkeys(b for _, b in means))
+    columns = list(LEVELS) + sorted({c for c, _ in means} - set(LEVELS))
+    body = [[b + (" *" if b in result.get("unreliable", {}) else "")]
+            + [f"{np.mean(means[c, b]):.2f}" if (c, b) in means else "-" for c in columns] for b in baselines]
+    return section("Classic baselines at their tuned parameters", "baselines", result,
+                   "Mean angular error (degrees) over the synthetic test meshes on fresh noise "
+                   f"({result.get('draws')} draws), and on the real noisy pairs; tuned on training meshes. "
+                   "`*`: a lower bound (see `baselines.md`, which has every mesh and the tuned parameters).") + table(
+        ["baseline"] + columns, body)
+
+
+def quality_section() -> list[str]:
+    out = []
+    for name, title in (("quality", "The bundled model against the quality bars"),
+                        ("quality_without_refinement", "The same without the refinement (the paper's pipeline)")):
+        result = load(name)
+        if not result:
+            continue
+        sha = result.get("sha256", "")
+        now = "the file bundled now" if sha == weights.sha256() else "not the file bundled now"
+        out += section(title, name, result,
+                       f"Model: {result['model']} (SHA-256 {sha[:12]}, {now}); "
+                       f"{result.get('iterations')} vertex-update iterations, frame averaging "
+                       f"{result.get('frame_averaging')}, refinement {result.get('refinement')}. "
+                       f"Per mesh: `{name}.md`.") + bars_table(result["rows"]) + [""]
+    return out
+
+
+def options_section() -> list[str]:
+    out = []
+    for name, where in (("inference_options", "the held-back training meshes"),
+                        ("inference_options_train", "all the training meshes (where denoise's iterations were chosen)")):
+        result = load(name)
+        if not result:
+            continue
+        rows = result["rows"]
+        body = []
+        # Only the settings denoise still has (earlier files also hold retired ones).
+        settings = [a for a in result["averaging"] if a in FRAME_AVERAGING]
+        retired = [a for a in result["averaging"] if a not in FRAME_AVERAGING]
+        for setting in settings:
+            errors = {r["iterations"]: r["value"] for r in pick(rows, metric="angular_error_mean", frame_averaging=setting)}
+            timing = pick(rows, metric="denoise_seconds_warm", frame_averaging=setting)
+            body.append([setting] + [f"{errors[i]:.2f}" for i in result["iterations"]]
+                        + [f"{timing[0]['value']:.1f} s" if timing else ""])
+        out += section(f"Inference options on {where}", name, result,
+                       f"Mean angular error (degrees) after the vertex update, over {len(result['meshes'])} meshes "
+                       "at n1-n3, no refinement; rows: `DenoiseOptions.frame_averaging`, columns: vertex-update "
+                       "iterations, and the warm time of a whole `denoise` on the largest mesh."
+                       + (f" The file also holds settings `denoise` no longer has: {', '.join(retired)}." if retired else ""))
+        out += table(
+            ["frame averaging"] + [str(i) for i in result["iterations"]] + ["denoise"], body)
+    return out
 
 
 def adaptive_distance(rows: list[dict], adaptive: dict) -> float:
@@ -128,323 +244,151 @@ def adaptive_distance(rows: list[dict], adaptive: dict) -> float:
     return float(np.mean(picked))
 
 
-def generalisation_section(name: str) -> list[str]:
-    generalisation = load(name)
-    if not generalisation:
+def refinement_section(name: str = "refinement_train", shown: int = 5) -> list[str]:
+    result = load(name)
+    if not result:
         return []
-    sha = generalisation.get("sha256")
-    model = generalisation["model"] + (f", SHA-256 {sha[:8]}…" if sha else "")
-    out = [f"## Training meshes against new ones (`{name}.json`, {model})", "", header(generalisation), "",
-           "Raw-normal error of the model over the best k-pass neighbourhood mean of the noisy normals, "
-           "the mean of that ratio per split and category (one fresh draw per mesh and level; "
-           "`fit`: trained on, `validation`: held back, `test`: synthetic/test). Equal ratios across "
-           "splits mean the model is not overfitting.", "",
-           "| split | category | meshes | " + " | ".join(generalisation["levels"]) + " |",
-           "|---|---|---|" + "---|" * len(generalisation["levels"])]
-    summary = [r for r in generalisation["rows"] if r["metric"] == "ratio_to_best_mean_filter_mean"]
-    for split, category in dict.fromkeys((r["split"], r["category"]) for r in summary):
-        cells = {r["level"]: r for r in summary if (r["split"], r["category"]) == (split, category)}
-        out.append(f"| {split} | {category or 'all'} | {next(iter(cells.values()))['meshes']} | "
-                   + " | ".join(f"{cells[lv]['value']:.3f}" for lv in generalisation["levels"]) + " |")
-    out.append("")
+    rows = result["rows"]
+    means = {r["refinement"]: r for r in pick(rows, metric="angular_error_mean")}
+    distances = {r["refinement"]: r["value"] for r in pick(rows, metric="vertex_distance_mean")}
+    ranked = sorted(means, key=lambda k: means[k]["value"])
+    listed = ranked[:shown] + ([] if "none" in ranked[:shown] else ["none"])
+    cases = means["none"]["cases"]
+    out = section("Refinement after the vertex update, chosen on the training meshes", name, result,
+                  f"Mean over {cases} cases ({len(result['meshes'])} training meshes at n1-n3) after "
+                  f"{result['vertex_iterations_before']} vertex-update iterations; the best {shown} of "
+                  f"{len(ranked) - 1} settings, and none.") + table(
+        ["refinement", "angular error (deg)", "vertex distance (1e-3 diagonal)"],
+        [[k, f"{means[k]['value']:.3f}", f"{distances[k] * 1e3:.3f}"] for k in listed])
+    adaptive = pick(rows, metric="adaptive_angular_error_mean")
+    if adaptive:
+        a = adaptive[0]
+        out[-1:] = ["", f"Adaptive (`denoise`'s default): {setting_label(a['flat'])} above a flat share of "
+                    f"{a['threshold']:.3f} ({a['flat_cases']} of {cases} cases), else {setting_label(a['general'])}: "
+                    f"{a['value']:.3f} deg, vertex distance {adaptive_distance(rows, a) * 1e3:.3f}. Chosen without "
+                    f"the mesh scored: adaptive {value(rows, metric='adaptive_angular_error_mean_left_out'):.3f}, "
+                    f"best single setting {value(rows, metric='single_angular_error_mean_left_out'):.3f}.", ""]
     return out
 
 
-def capacity_section(name: str) -> list[str]:
-    capacity = load(name)
-    if not capacity:
+def scans_section() -> list[str]:
+    result = load("scans")
+    if not result:
         return []
-    blend = f", filter_blend {capacity['filter_blend']}" if capacity.get("filter_blend") else ""
-    out = [f"## Fine-tuned on a few training meshes (`{name}.json`{blend})", "", header(capacity), "",
-           f"Ratio of the raw-normal error to the best k-pass mean filter's on {', '.join(capacity['meshes'])}, "
-           f"before and after {capacity['steps']} more steps on those meshes alone (learning rate "
-           f"{capacity['learning_rate']:g}, cosine).", "",
-           "| mesh | level | before | after |", "|---|---|---|---|"]
-    ratios = {(r["mesh"], r["level"], r["when"]): r["value"] for r in capacity["rows"]
-              if r["metric"] == "ratio_to_best_mean_filter"}
-    for mesh_name, level in dict.fromkeys((m, lv) for m, lv, _ in ratios):
-        out.append(f"| {mesh_name} | {level} | {ratios[mesh_name, level, 'before']:.3f} | {ratios[mesh_name, level, 'after']:.3f} |")
-    out.append("")
-    return out
+    rows = result["rows"]
+    body = []
+    for mesh in dict.fromkeys(r["mesh"] for r in rows):
+        rough = {r["method"]: r["value"] for r in pick(rows, mesh=mesh, metric="roughness")}
+        first = pick(rows, mesh=mesh)[0]
+        body.append([mesh, f"{first['faces']:,}", f"{rough['input']:.2f}", f"{rough['jaxdenoise']:.2f}",
+                     f"{rough['bilateral']:.2f}", f"`{first['picture']}`"])
+    return section("Real scans, no ground truth", "scans", result,
+                   f"Model: {result['model']}. Roughness: the mean angle (degrees) between the normals of faces "
+                   "sharing an edge; read it beside the pictures.") + table(
+        ["scan", "faces", "input", "jaxdenoise", "bilateral", "picture"], body)
 
 
-def head_refit_section(name: str = "head_refit") -> list[str]:
-    refit = load(name)
-    if not refit:
+def clean_input_section() -> list[str]:
+    result = load("clean_input")
+    if not result:
         return []
-    rows = refit["rows"]
-    out = [f"## The level-0 head refitted alone on a frozen U-Net (`{name}.json`)", "", header(refit), "",
-           f"{refit['training_rows']:,} cached training rows from {refit['examples']} examples; {refit['steps']} "
-           f"steps of {refit['batch']:,} rows, Adam from {refit['learning_rate']:g}, cosine. Validation: the "
-           "lineage's held-back meshes and draws, every face (degrees).", "",
-           "| head | step | validation | cached training loss |", "|---|---|---|---|"]
-    loss = {(r["head"], r["step"]): r["value"] for r in rows if r["metric"] == "training_loss_cached"}
-    for r in rows:
-        if r["metric"] == "validation_error":
-            out.append(f"| {r['head']} | {r['step']} | {r['value']:.3f} | {loss[r['head'], r['step']]:.3f} |")
-    out.append("")
-    return out
+    bundled = weights.sha256()
+    models = list(dict.fromkeys(r["sha256"] for r in result["rows"]))
+    parts = [("clean_input", "clean"), ("n1", "n1")]
+    body = []
+    for sha in models:
+        rows = pick(result["rows"], sha256=sha)
+        if sha != bundled:
+            continue
+        cells = []
+        for key, _ in parts:
+            for part in ("", "_near_creases", "_away_from_creases"):
+                cells.append(f"{np.mean([r['value'] for r in pick(rows, metric=f'angular_error_raw_normals_{key}{part}')]):.2f}")
+        body.append([f"bundled ({sha[:12]})", len({r["mesh"] for r in rows})] + cells)
+    note = "" if body else " The file holds no rows of the bundled model file."
+    return section("What the bundled model does to clean meshes", "clean_input", result,
+                   "Mean angle (degrees) of the raw normals against the clean mesh's own, over the synthetic test "
+                   "meshes, given the clean mesh and one n1 draw; near creases: faces with a neighbour whose clean "
+                   "normal is over 20 degrees away. Per mesh, and other models, in the file." + note) + table(
+        ["model", "meshes", "clean", "clean, near creases", "clean, away", "n1", "n1, near creases", "n1, away"], body)
 
 
-def unregistered_section() -> list[str]:
-    """One row per committed ``experiments.unregistered`` run (``unregistered_*/results.json``)
-    and method: the figure-12 means over the run's test cases, with what sets the runs apart."""
-    folders = sorted(p.parent for p in RESULTS.glob("unregistered_*/results.json"))
-    if not folders:
+def unregistered_step_section() -> list[str]:
+    result = load("unregistered_step")
+    if not result:
         return []
-    out = ["## Learning from unregistered data (paper figure 12)", "",
-           "Means over each run's test cases: vertex distance to the clean surface (1e-3 of the bounding-box "
-           "diagonal) and angular error (degrees). Each folder's README gives its command; runs that share a "
-           "standard model list only the variants they trained. `unregistered_figure12.md` puts the committed "
-           "models of these runs side by side (`python -m benchmarks.bench_unregistered_figure12`).", "",
-           "| run | method | multi-scale schedule | coarse heads | vertex distance | angular error |",
-           "|---|---|---|---|---|---|"]
-    for folder in folders:
-        result = json.loads((folder / "results.json").read_text())
-        train_config = result["config"]["train"]
-        schedule = "-".join(map(str, train_config["multiscale_iterations"]))
-        heads = train_config["network"].get("coarse_heads", "direct")
-        summary = result["summary"]
-        for method, distance in summary["vertex_distance"]["overall"].items():
-            multi = method.endswith("multi-scale")
-            out.append(f"| `{folder.name}` | {method} | {schedule if multi else ''} | {heads if multi else ''} | "
-                       f"{1e3 * distance:.2f} | {summary['angular_error']['overall'][method]:.2f} |")
-    return out + [""]
+    rows = result["rows"]
+    body = [[m, f"{value(rows, method=m, metric='step_s'):.2f}", f"{value(rows, method=m, metric='first_call_s'):.1f}",
+             f"{value(rows, method=m, metric='peak_rss_gib'):.2f}",
+             f"{1e3 * value(rows, method=m, metric='update_error_clean_normals'):.3f}"]
+            for m in dict.fromkeys(r["method"] for r in rows)]
+    faces = rows[0]["faces"] if rows else 0
+    return section("One gradient of the unregistered loss", "unregistered_step", result,
+                   f"On {faces:,} faces; the issue's bar is 8 GB. Last column: how far the vertex update itself "
+                   "leaves the mesh from the clean one, given the clean normals (1e-3 diagonal).") + table(
+        ["method", "step (s)", "first call (s)", "peak RSS (GiB)", "update error, clean normals"], body)
+
+
+def figure12_section() -> list[str]:
+    files = [(name, load(name)) for name in ("unregistered_figure12", "unregistered_figure12_adaptive")]
+    files = [(name, result) for name, result in files if result]
+    if not files:
+        return []
+    out = ["## Learning from unregistered data, paper figure 12 "
+           f"({', '.join(f'`{name}.json`' for name, _ in files)})", ""]
+    out += [f"- {header(result)}" for _, result in files] + [""]
+    out += ["Means over the procedural test cases: vertex distance to the clean surface (1e-3 diagonal) / "
+            "angular error (degrees), for each committed model of `experiments/checkpoints/unregistered/`, by the "
+            "refinement after its update; last column: the largest relative difference to its training run's "
+            "report.", ""]
+    refinements = [result.get("refinement", "none") for _, result in files]
+    methods = list(dict.fromkeys(r["method"] for _, result in files for r in pick(result["rows"], metric="vertex_distance_mean")))
+    body = []
+    for method in methods:
+        cells = [method]
+        for _, result in files:
+            rows = result["rows"]
+            cells.append(f"{1e3 * value(rows, metric='vertex_distance_mean', method=method):.2f} / "
+                         f"{value(rows, metric='angular_error_mean', method=method):.2f}")
+        difference = [r["value"] for _, result in files for r in pick(result["rows"], metric="max_relative_difference_to_run",
+                                                                    method=method)]
+        cells.append(f"{difference[0]:.1e}" if difference else "")
+        body.append(cells)
+    return out + table(["method"] + [f"refinement {r}" for r in refinements] + ["difference to run"], body)
+
+
+def multiscale_toy_section(budgets: tuple[int, ...] = (40, 120, 320, 1000)) -> list[str]:
+    result = load("multiscale_toy")
+    if not result:
+        return []
+    rows = pick(result["rows"], metric="z_std")
+    methods = [m for m in dict.fromkeys(r["method"] for r in rows) if m not in ("start", "multi_scale_figure_7")]
+    body = [[m] + [next((f"{r['relative_to_start']:.3f}" for r in rows
+                         if r["method"] == m and r["total_iterations"] == b), "") for b in budgets] for m in methods]
+    return section("Multi-scale vertex update on the toy bump of figure 7", "multiscale_toy", result,
+                   "Spread of z left (over the bump's own) after each total number of iterations, every normal "
+                   "+z; lower is flatter. Picture: `multiscale_toy.svg`.") + table(
+        ["update"] + [f"{b} iterations" for b in budgets], body)
+
+
+SECTIONS = (core_section, network_section, vertex_update_section, coarsening_section, train_section,
+            baselines_section, quality_section, options_section, refinement_section, scans_section,
+            clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section)
+
+
+def render() -> str:
+    out = ["# Benchmark results", "",
+           "Generated by `python -m benchmarks.summary` from the files in `benchmarks/results/` (do not edit by "
+           "hand); each section names the command that wrote its file, and the machine and date the file records.",
+           ""]
+    for make in SECTIONS:
+        out += make()
+    return "\n".join(out).rstrip("\n") + "\n"
 
 
 def main() -> int:
-    out = ["# Benchmark results", "",
-           "Generated by `python -m benchmarks.summary` from the JSON files in `benchmarks/results/`;",
-           "each file records its machine, date and command. Timings are medians of warm runs.", ""]
-    core = load("core")
-    if core:
-        out += ["## Core pipeline (random weights)", "", header(core), ""] + core_table(core) + [""]
-    network = load("network")
-    if network:
-        out += ["## Network", "", header(network), "",
-                "| metric | mesh | faces | value |", "|---|---|---|---|"]
-        for r in network["rows"]:
-            if r["metric"] != "feast_layer_forward":
-                out.append(f"| {r['metric']} | {r['mesh']} | {r['faces']:,} | {r['value']:.3f} {r['unit']} |")
-        out += ["", "Per FeaSt layer at 100k faces (seconds, warm), by layout; `auto` is the rule in `feast.pick_layout`:", "",
-                "| layer | D -> E | table, aggregate-first | table, transform-first | edge list, aggregate-first | edge list, transform-first |",
-                "|---|---|---|---|---|---|"]
-        layers = {}
-        for r in network["rows"]:
-            if r["metric"] == "feast_layer_forward":
-                layers.setdefault((r["layer"], r["d_in"], r["d_out"]), {})[r["layout"]] = r["value"]
-        for (layer, d_in, d_out), times in layers.items():
-            cells = [f"{times.get(k, float('nan')):.3f}" for k in
-                     ("aggregate_first", "transform_first", "edges_aggregate_first", "edges_transform_first")]
-            out.append(f"| {layer} | {d_in} -> {d_out} | " + " | ".join(cells) + " |")
-        out.append("")
-    coarsening = load("coarsening")
-    if coarsening:
-        out += ["## Graclus coarsening: vectorised against the sequential reference", "", header(coarsening), "",
-                "| mesh | faces | matched weight, vectorised / sequential | level ratios (vectorised) | hierarchy time vectorised / sequential |",
-                "|---|---|---|---|---|"]
-        rows = coarsening["rows"]
-        for mesh in dict.fromkeys(r["mesh"] for r in rows):
-            get = lambda metric, method=None: next(  # noqa: E731
-                r["value"] for r in rows if r["mesh"] == mesh and r["metric"] == metric and r.get("method") == method)
-            faces = next(r["faces"] for r in rows if r["mesh"] == mesh)
-            out.append(
-                f"| {mesh} | {faces:,} | {get('matched_weight_ratio_vectorised_over_sequential'):.4f} | "
-                f"{get('level1_ratio', 'vectorised'):.3f}, {get('level2_ratio', 'vectorised'):.3f} | "
-                f"{get('hierarchy_time', 'vectorised'):.3f} s / {get('hierarchy_time', 'sequential'):.3f} s |")
-        out.append("")
-    quality = load("quality")
-    if quality:
-        out += ["## The shipped model against the issue's bars", "", header(quality), "",
-                f"Model: {quality['model']}. Per mesh: `benchmarks/results/quality.md`.", ""]
-        out += bars_table(quality["rows"]) + [""]
-    # The bundled model's stages before it (the one it was trained from, at denoise's 15
-    # iterations and the paper's 60; the plain network's last and the two mean-blend stages, at
-    # 60), and the models scored but not shipped (two stages after it, two means of its weights
-    # with theirs, one stage beside it).
-    titles = {"quality_without_refinement": "The bundled model without the refinement (the paper's pipeline)",
-              "quality_bilateral": "The bundled model with the single-setting bilateral refinement (the default before the adaptive one)",
-              "quality_he_blend3": "The stage it was trained from, bundled before it, at 15 iterations,",
-              "quality_60_iterations": "The same stage (`he_blend3`) with the paper's 60 vertex-update iterations",
-              "quality_he_blend4": "Another stage from `he_blend3`, not shipped (60 iterations),",
-              "quality_he_signs2": "The stage after it (`he_signs2`), not shipped,",
-              "quality_he_signs3": "The stage after that (`he_signs3`), not shipped,",
-              "quality_he_signs_soup": "The mean of the weights of `he_signs`, `he_signs2` and `he_signs3`, not shipped,",
-              "quality_he_signs_soup2": "The mean of the weights of `he_signs` and `he_signs2`, not shipped,"}
-    for name in ("quality_without_refinement", "quality_bilateral", "quality_he_signs2", "quality_he_signs3", "quality_he_signs_soup", "quality_he_signs_soup2", "quality_he_blend3", "quality_60_iterations", "quality_he_long4", "quality_he_blend",
-                 "quality_he_blend2", "quality_he_blend4"):
-        candidate = load(name)
-        if candidate:
-            which = titles.get(name, "An earlier stage of the shipped model (60 iterations)")
-            out += [f"## {which} against the same bars (`{name}.json`)", "", header(candidate), "",
-                    f"Model: {candidate['model']}. Per mesh: `benchmarks/results/{name}.md`.", ""]
-            out += bars_table(candidate["rows"]) + [""]
-    out += options_section("inference_options", "the held-back training meshes")
-    out += options_section("inference_options_train", "all the training meshes (where denoise's defaults were chosen)")
-    out += refinement_section()
-    scans = load("scans")
-    if scans:
-        out += ["## Scans (no ground truth)", "", header(scans), "",
-                "Roughness: mean angle between the normals of faces sharing an edge (degrees).", "",
-                "| scan | faces | input | jaxdenoise | bilateral | picture |", "|---|---|---|---|---|---|"]
-        for mesh in dict.fromkeys(r["mesh"] for r in scans["rows"]):
-            rough = {r["method"]: r["value"] for r in scans["rows"] if r["mesh"] == mesh and r["metric"] == "roughness"}
-            row = next(r for r in scans["rows"] if r["mesh"] == mesh)
-            out.append(f"| {mesh} | {row['faces']:,} | {rough['input']:.2f} | {rough['jaxdenoise']:.2f} | "
-                       f"{rough['bilateral']:.2f} | `{row['picture']}` |")
-        out.append("")
-    rotation = load("rotation_fit")
-    if rotation:
-        out += ["## Fitting one example with and without rotations", "", header(rotation), "",
-                "| setting | steps | final mean angle (deg) | near sharp edges | away from them |", "|---|---|---|---|---|"]
-        for setting in dict.fromkeys(r["setting"] for r in rotation["rows"]):
-            value = {r["metric"]: r for r in rotation["rows"] if r["setting"] == setting}
-            out.append(f"| {setting} | {value['final_angular_error_raw_normals']['steps']} | "
-                       f"{value['final_angular_error_raw_normals']['value']:.2f} | "
-                       f"{value['final_error_near_sharp_edges']['value']:.2f} | "
-                       f"{value['final_error_away_from_sharp_edges']['value']:.2f} |")
-        out.append("")
-    clean = load("clean_input")
-    if clean:
-        out += ["## What the models do to clean meshes", "", header(clean), "",
-                "Mean angle (degrees) of the raw normals against the mesh's own, given the clean mesh and one "
-                "n1 draw; `creases`: faces with a neighbour whose clean normal is over 20 degrees away.", "",
-                "| model | mesh | faces near creases | clean: all | clean: creases | clean: away | n1: all | "
-                "n1: creases | n1: away |", "|---|---|---|---|---|---|---|---|---|"]
-        for model in dict.fromkeys(r["model"] for r in clean["rows"]):
-            for mesh in dict.fromkeys(r["mesh"] for r in clean["rows"] if r["model"] == model):
-                value = {r["metric"].replace("angular_error_raw_normals_", ""): r for r in clean["rows"]
-                         if r["model"] == model and r["mesh"] == mesh}
-                cells = [f"{value[k]['value']:.2f}" for k in ("clean_input", "clean_input_near_creases",
-                         "clean_input_away_from_creases", "n1", "n1_near_creases", "n1_away_from_creases")]
-                out.append(f"| {model} | {mesh} | {value['n1']['near_crease_share']:.1%} | " + " | ".join(cells) + " |")
-        out.append("")
-    assignment = load("assignment")
-    if assignment:
-        out += ["## How much the first FeaSt layer uses its assignment", "", header(assignment), "",
-                "| model | mean largest q (uniform 0.111) | edges with largest q > 0.5 | logit std over m | u std |",
-                "|---|---|---|---|---|"]
-        for model in dict.fromkeys(r["model"] for r in assignment["rows"]):
-            value = {r["metric"]: r["value"] for r in assignment["rows"] if r["model"] == model}
-            out.append(f"| {model} | {value['assignment_max_q_mean']:.3f} | "
-                       f"{value['assignment_edges_max_q_above_half']:.1%} | "
-                       f"{value['assignment_logit_std_over_m']:.3f} | {value['assignment_u_std']:.3f} |")
-        out.append("")
-    mean_filter = load("mean_filter")
-    if mean_filter:
-        out += ["## The models against plain neighbourhood means", "", header(mean_filter), "",
-                "Raw-normal error (degrees) of each model and of the best k-pass neighbourhood mean of the noisy "
-                "normals (k chosen per case with the ground truth), and the mean angle between the two.", "",
-                "| model | cases | model | best mean filter | model to filter | model, near creases | filter, near creases |",
-                "|---|---|---|---|---|---|---|"]
-        rows = mean_filter["rows"]
-        cases = list(dict.fromkeys((r["mesh"], r["level"]) for r in rows))
-        best = {}
-        for case in cases:
-            by_k = {r["passes"]: r["value"] for r in rows if (r["mesh"], r["level"]) == case
-                    and r["metric"] == "angular_error_mean_filter"}
-            k = min(by_k, key=by_k.get)
-            near = next(r["value"] for r in rows if (r["mesh"], r["level"]) == case and r.get("passes") == k
-                        and r["metric"] == "angular_error_mean_filter_near_creases")
-            best[case] = (by_k[k], near)
-        for model in dict.fromkeys(r["model"] for r in rows if "model" in r):
-            get = lambda metric: [r["value"] for r in rows if r.get("model") == model and r["metric"] == metric]  # noqa: E731
-            out.append(f"| {model} | {len(cases)} | {np.mean(get('angular_error_raw_normals')):.2f} | "
-                       f"{np.mean([b[0] for b in best.values()]):.2f} | {np.mean(get('angle_to_best_mean_filter')):.2f} | "
-                       f"{np.mean(get('angular_error_raw_normals_near_creases')):.2f} | "
-                       f"{np.mean([b[1] for b in best.values()]):.2f} |")
-        out.append("")
-    for name in ("generalisation", "generalisation_he_blend3", "generalisation_he_long4", "generalisation_he_blend"):
-        out += generalisation_section(name)
-    for name in ("fit_capacity", "fit_capacity_blend4"):
-        out += capacity_section(name)
-    out += head_refit_section()
-    signal = load("signal")
-    if signal:
-        layered = [r for r in signal["rows"] if "layer" in r]
-        out += ["## Signal and gradient by layer", "", header(signal), "",
-                "Output RMS of each convolution / RMS of its weights' gradient relative to the first layer's.", "",
-                "| network | " + " | ".join(dict.fromkeys(r["layer"] for r in layered)) + " |",
-                "|---|" + "---|" * len(dict.fromkeys(r["layer"] for r in layered))]
-        for model in dict.fromkeys(r["model"] for r in layered):
-            cells = []
-            for layer in dict.fromkeys(r["layer"] for r in layered):
-                value = {r["metric"]: r["value"] for r in layered if r["model"] == model and r["layer"] == layer}
-                cells.append(f"{value['output_rms']:.1e} / {value['weight_gradient_rms_relative_to_down0']:.0e}")
-            out.append(f"| {model} | " + " | ".join(cells) + " |")
-        whole = [r for r in signal["rows"] if r["metric"] == "angular_error_raw_normals_whole"]
-        if whole:
-            meshes = list(dict.fromkeys(r["mesh"] for r in whole))  # each once, several models per mesh
-            out += ["", "Raw-normal error at n1 (degrees) of the whole model / with the coarse path cut (`up0` zeroed):", "",
-                    "| model | " + " | ".join(meshes) + " |", "|---|" + "---|" * len(meshes)]
-            cut = {(r["model"], r["mesh"]): r["value"] for r in signal["rows"]
-                   if r["metric"] == "angular_error_raw_normals_cut"}
-            for model in dict.fromkeys(r["model"] for r in whole):
-                out.append(f"| {model} | " + " | ".join(f"{r['value']:.2f} / {cut[(model, r['mesh'])]:.2f}"
-                                                      for r in whole if r["model"] == model) + " |")
-        out.append("")
-    for name in ("head_normal_vs_stage2", "sharp_vs_stage2", "assignment_spread_vs_paper", "assignment_ti_vs_paper",
-                 "local_frame_vs_paper", "bilateral_local_vs_local_frame", "he_init_vs_paper", "he_cosine_vs_he_init",
-                 "he_local_frame_vs_he_init", "he_local_frame2_vs_he_local_frame", "he_local_frame2_vs_he_init"):
-        paired = load(name)
-        if not paired:
-            continue
-        out += [f"## Paired runs: `{paired['run']}` against `{paired['baseline']}`", "", header(paired), ""]
-        if paired.get("note"):
-            out += [paired["note"], ""]
-        out += ["| steps | run loss | baseline loss | paired difference (deg) |", "|---|---|---|---|"]
-        for r in paired["rows"]:
-            if r["metric"] == "training_loss_paired_difference":
-                out.append(f"| {r['first_step']}-{r['last_step']} | {r['run_loss']:.3f} | {r['baseline_loss']:.3f} | "
-                           f"{r['value']:+.3f} +- {r['standard_error']:.3f} |")
-        for label in ("run", "baseline"):
-            steps = [f"{r['step']}: {r['value']:.2f}" for r in paired["rows"] if r["metric"] == f"validation_{label}"]
-            out += ["", f"Validation of the {label} by step: " + ", ".join(steps) + "."]
-        out.append("")
-    step = load("unregistered_step")
-    if step:
-        out += ["## One unregistered-loss training step at 20k faces", "", header(step), "",
-                "| method | step (s) | first call (s) | peak RSS (GiB) | update error with clean normals (1e-3 diag) |",
-                "|---|---|---|---|---|"]
-        for method in dict.fromkeys(r["method"] for r in step["rows"]):
-            get = lambda metric: next((r["value"] for r in step["rows"]  # noqa: E731
-                                       if r["method"] == method and r["metric"] == metric), float("nan"))
-            out.append(f"| {method} | {get('step_s'):.2f} | {get('first_call_s'):.1f} | {get('peak_rss_gib'):.2f} | "
-                       f"{1e3 * get('update_error_clean_normals'):.3f} |")
-        out.append("")
-    out += unregistered_section()
-    multiscale = [(name, load(name)) for name in ("multiscale_pooled", "multiscale_pooled_clean",
-                                                   "multiscale_pooled_clean_procedural", "multiscale_pooled_clean_smooth",
-                                                   "multiscale_pooled_smooth", "multiscale_start", "multiscale_pooled_train",
-                                                   "multiscale_pooled_smooth_train", "multiscale_pooled_clean_smooth_train")]
-    if any(result for _, result in multiscale):
-        out += ["## Multi-scale against single-scale vertex updating", "",
-                "Mean vertex distance to the clean surface (1e-3 of the bounding-box diagonal) / mean angular error "
-                "(degrees) over each file's cases, by update and normals.", ""]
-        for name, result in multiscale:
-            if not result:
-                continue
-            rows = result["rows"]
-            out += [header(result), "", "| file | cases | method | vertex distance | angular error |", "|---|---|---|---|---|"]
-            for method in dict.fromkeys(r["method"] for r in rows):
-                get = lambda metric: [r["value"] for r in rows if r["method"] == method and r["metric"] == metric]  # noqa: E731
-                out.append(f"| `{name}` | {len(get('vertex_distance'))} | {method} | "
-                           f"{1e3 * np.mean(get('vertex_distance')):.3f} | {np.mean(get('angular_error')):.2f} |")
-            out.append("")
-    curve = load("learning_curve")
-    if curve:
-        steps = [f"{r['step']} ({r['stage']}): {r['value']:.2f}" for r in curve["rows"] if r["metric"] == "validation"]
-        out += ["## Learning curve of the bundled model's stages", "", header(curve), "",
-                "Validation (degrees) by cumulative step: " + ", ".join(steps) + ". Plot: `learning_curve.svg`.", ""]
-    for name, title in (("vertex_update", "Vertex update"), ("train", "Training step"), ("baselines", "Baselines"),
-                        ("multiscale_toy", "Multi-scale vertex update, figure 7 toy"),
-                        ("checkpoint", "The paper run's checkpoint on the real pairs")):
-        result = load(name)
-        if result:
-            out += [f"## {title}", "", header(result), "", f"See `benchmarks/results/{name}.json`"
-                    + (" and `baselines.md`." if name == "baselines" else "."), ""]
-    (REPO / "benchmarks" / "RESULTS.md").write_text("\n".join(out))
-    print(f"wrote {REPO / 'benchmarks' / 'RESULTS.md'}")
+    OUT.write_text(render())
+    print(f"wrote {OUT}")
     return 0
 
 

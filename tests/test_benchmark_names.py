@@ -1,14 +1,17 @@
-"""Benchmarks' ``--name NAME`` options write benchmarks/results/NAME.json and nothing else."""
+"""The product benchmarks' command lines: ``--name NAME`` writes benchmarks/results/NAME.json and
+nothing else, bad options are refused before any work, and ``--help`` runs nothing; and the
+quality bars they share."""
+
+import importlib
 
 import pytest
 
-from benchmarks import (bench_clean_input, bench_generalisation, bench_head_refit, bench_inference_options,
-                        bench_multiscale_pooled, bench_refinement, bench_unregistered_figure12)
+from benchmarks import bench_clean_input, bench_inference_options, bench_quality, bench_refinement, bench_unregistered_figure12
 from jaxdenoise import refinement
 
 
-@pytest.mark.parametrize("bench", [bench_clean_input, bench_generalisation, bench_head_refit, bench_inference_options,
-                                   bench_refinement, bench_unregistered_figure12])
+@pytest.mark.parametrize("bench", [bench_clean_input, bench_inference_options, bench_quality, bench_refinement,
+                                   bench_unregistered_figure12])
 @pytest.mark.parametrize("name", ["../outside", "", "sub/dir", "two words"])
 def test_a_results_name_with_a_folder_or_nothing_in_it_is_refused(bench, name, capsys):
     with pytest.raises(SystemExit) as stop:
@@ -25,38 +28,12 @@ def test_iteration_counts_below_one_or_not_numbers_are_refused(counts, capsys):
     assert "--iterations" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("settings", ["sign", "random0", "random", "none,rotate"])
+@pytest.mark.parametrize("settings", ["sign", "random8", "random", "none,rotate"])
 def test_unknown_averaging_settings_are_refused(settings, capsys):
     with pytest.raises(SystemExit) as stop:
         bench_inference_options.main(["--averaging", settings])
     assert stop.value.code == 2
     assert "--averaging" in capsys.readouterr().err
-
-
-@pytest.mark.parametrize("schedule", ["80-20", "80-20-20-20", "5--1-15", "5-5-0", "a-b-c", "80,20,20"])
-def test_multiscale_schedules_that_are_not_three_counts_ending_above_zero_are_refused(schedule, capsys):
-    with pytest.raises(SystemExit) as stop:
-        bench_multiscale_pooled.main(["--schedules", schedule])
-    assert stop.value.code == 2
-    assert "--schedules" in capsys.readouterr().err
-
-
-def test_multiscale_schedules_parse_and_the_papers_keep_their_committed_names():
-    assert bench_multiscale_pooled.schedules("80-20-20,0-0-15") == [(80, 20, 20), (0, 0, 15)]
-    assert bench_multiscale_pooled.method_name((80, 20, 20)) == "multi_scale_pooled"
-    assert bench_multiscale_pooled.method_name((20, 20, 60)) == "multi_scale_pooled_20_20_60"
-    assert bench_multiscale_pooled.method_name(60) == "single_scale"
-    assert bench_multiscale_pooled.method_name(120) == "single_scale_120"
-
-
-@pytest.mark.parametrize("argv, said", [(["--split", "train", "--meshes", "joint"], "--split train runs on every training mesh"),
-                                        (["--split", "train", "--procedural"], "--procedural uses"),
-                                        (["--procedural", "--meshes", "joint"], "--procedural uses")])
-def test_multiscale_options_that_name_two_sets_of_cases_are_refused(argv, said, capsys):
-    with pytest.raises(SystemExit) as stop:
-        bench_multiscale_pooled.main(argv)
-    assert stop.value.code == 2
-    assert said in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("bench", ["bench_quality", "bench_refinement"])
@@ -83,3 +60,63 @@ def test_the_refinement_grid_holds_the_default_and_none_first():
     assert grid[0] is None and bench_refinement.label(None) == "none"
     assert refinement.REFINEMENT in grid
     assert len(grid) == 1 + len({bench_refinement.label(g) for g in grid[1:]})
+
+
+PRODUCT = ["bench_baselines", "bench_clean_input", "bench_coarsening", "bench_core", "bench_inference_options",
+           "bench_multiscale_toy", "bench_network", "bench_quality", "bench_refinement", "bench_train",
+           "bench_unregistered_figure12", "bench_unregistered_step", "bench_vertex_update", "render_scans"]
+
+
+@pytest.mark.parametrize("bench", PRODUCT)
+def test_help_says_what_the_benchmark_does_and_runs_nothing(bench, capsys):
+    with pytest.raises(SystemExit) as stop:
+        importlib.import_module(f"benchmarks.{bench}").main(["--help"])
+    assert stop.value.code == 0
+    assert "usage:" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [["--frame-rotations", "8"], ["--frame-averaging", "random"]])
+def test_the_quality_benchmark_has_no_random_frame_averaging(argv, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_quality.main(argv)
+    assert stop.value.code == 2
+
+
+def test_a_baseline_scored_as_the_model_is_level_with_itself_on_every_bar():
+    """The bars from the committed baselines.json: the best baseline's own rows, scored as a
+    model's, are at ratio 1 to it (so not under 0.85 of it) and not below it on the real pairs."""
+    from benchmarks import quality_bars
+
+    results = quality_bars.baselines_results()
+    names = sorted({r["mesh"] for r in results["rows"] if r["source"] == "fresh"})
+    best, _ = quality_bars.baseline_means(names)
+    assert set(best) == set(quality_bars.LEVELS)
+    name = best["n2"][0]
+    rows = [r for r in results["rows"] if r["metric"] == "angular_error" and r["baseline"] == name]
+    bars = {(r["metric"], r["level"], r["mesh"]): r for r in quality_bars.bars(rows, names)}
+    fresh = bars["bar_fresh_vs_best_baseline", "n2", "all"]
+    assert fresh["best_baseline"] == name and fresh["ratio"] == pytest.approx(1.0) and not fresh["met"]
+    real = [r for (metric, _, _), r in bars.items() if metric == "bar_real_pair_vs_every_baseline"]
+    assert len(real) == 2 and not any(r["met"] for r in real)
+    assert ("bar_paper_n2_meshes", "n2", ",".join(quality_bars.PAPER_N2)) in bars
+
+
+def test_the_bundled_model_is_named_by_the_sha256_of_its_file():
+    from benchmarks import quality_bars
+    from jaxdenoise import weights
+
+    if weights.bundled_bytes() is None:
+        pytest.skip("no bundled model in this checkout")
+    _, config, about = quality_bars.model_and_about(None)
+    assert about["sha256"] == weights.sha256() and about["model"].startswith("bundled")
+    assert not config.multi_scale
+
+
+def test_the_summary_has_a_section_for_each_committed_results_file():
+    from benchmarks import summary
+    from benchmarks.common import RESULTS
+
+    text = summary.render()
+    for path in sorted(RESULTS.glob("*.json")):
+        assert f"`{path.name}`" in text, f"RESULTS.md would not show {path.name}"
+    assert "do not edit by hand" in text
