@@ -44,9 +44,9 @@ def test_shipping_keeps_the_scored_model_file_when_it_holds_these_weights(tmp_pa
     network = unet.UNetConfig(widths=(4, 4, 4), head_width=8)
     params = {"down0": {"w": np.arange(6.0).reshape(2, 3)}, "head": {"b": np.ones(3)}}
     checkpoint = tmp_path / "checkpoint.msgpack"
-    # A file as an older writer left it: the same numbers, without a network option added since.
+    # A file as an older writer left it: the same numbers, with a network option retired since.
     payload = serialization.msgpack_restore(weights.model_to_bytes(params, network))
-    del payload["config"]["frame_rings"]
+    payload["config"]["frame_rings"] = 1
     scored = serialization.msgpack_serialize(payload)
     (tmp_path / "model.msgpack").write_bytes(scored)
     assert scored != weights.model_to_bytes(params, network)

@@ -103,7 +103,7 @@ def _parse(text: str, kind, current, path: str):
         if kind in (int, float, str):
             return kind(text)
     except ValueError:
-        raise ValueError(f"--set {path}={text}: not a {kind.__name__}") from None
+        raise ValueError(f"--set {path}={text}: not a value of type {kind.__name__}") from None
     raise ValueError(f"--set {path}: a {kind} cannot be set from the command line")
 
 
