@@ -1,5 +1,8 @@
 """Test and benchmark helpers that other modules' tests may reuse.
 
+:data:`TINY` is the small network the tests run (the machinery, not the quality);
+:func:`tiny_train_config` a training run of it that compiles in seconds.
+
 :func:`morton_hierarchy` builds a three-level hierarchy without Graclus (which lives in
 ``jaxdenoise.coarsening``): nodes are sorted along a Morton (Z-order) curve of their barycentres
 and every run of ``group`` consecutive nodes becomes one coarse node. Good enough to exercise the
@@ -9,12 +12,17 @@ level), not a substitute for the paper's coarsening.
 
 from __future__ import annotations
 
+import jax
 import numpy as np
 import trimesh
 
 from jaxdenoise import facet_graph as fg
 from jaxdenoise import graph as pg
 from jaxdenoise import mesh as jm
+from jaxdenoise import unet
+
+# Small enough to compile in seconds: tests check the machinery, not the quality.
+TINY = unet.UNetConfig(m=4, widths=(8, 16, 16), head_width=32)
 
 
 def morton_clusters(points: np.ndarray, group: int = 4) -> tuple[np.ndarray, int]:
@@ -82,13 +90,47 @@ def fixed_objective_losses(run, example, steps: int) -> list[float]:
     """The losses of ``steps`` training steps of ``run`` (a ``TrainConfig``) from its fresh
     parameters, all on one example with the same rotation and loss faces: a fixed objective,
     which a working step must lower."""
-    from jaxdenoise import train  # here, so that the helpers above import without the training code
+    # Here, so that the helpers above import without the training code.
+    from jaxdenoise.training.checkpoint import init_state
+    from jaxdenoise.training.losses import step_arguments, train_step_for
 
-    state = train.init_state(run)
-    step = train.train_step_for(run)
-    args = train.step_arguments(example, run, np.random.default_rng(0))
+    state = init_state(run)
+    step = train_step_for(run)
+    args = step_arguments(example, run, np.random.default_rng(0))
     params, opt_state, losses = state.params, state.opt_state, []
     for _ in range(steps):
         params, opt_state, loss = step(params, opt_state, *args)
         losses.append(float(loss))
     return losses
+
+
+def tiny_train_config(**changes):
+    """A few steps of :data:`TINY` on examples of at most 1280 faces, no validation, quiet."""
+    from jaxdenoise.training.config import TrainConfig
+
+    base = TrainConfig(steps=4, learning_rate=1e-2, patch_faces=1280, sampled_faces=128, pool_size=2,
+                       validation_every=0, log_every=100, network=TINY)
+    return base.replace(**changes)
+
+
+def identity_head(params, config):
+    """``params`` with a level-0 head that returns each face's own input normal, for a network with
+    ``config.head_sees_normal``: zero on the U-Net's features, and the pair (n, -n) through the
+    leaky ReLU, since lrelu(t) - lrelu(-t) = (1 + slope) t. In any frame (the normal goes in and
+    comes out in the same one)."""
+    import jax.numpy as jnp
+
+    w0 = config.widths[0]
+    hidden = np.zeros((w0 + 3, config.head_width), np.float32)
+    hidden[w0:, :3], hidden[w0:, 3:6] = np.eye(3), -np.eye(3)
+    out = np.zeros((config.head_width, 3), np.float32)
+    out[:3], out[3:6] = np.eye(3), -np.eye(3)
+    out /= 1.0 + config.negative_slope
+    head = {"hidden": {"w": jnp.asarray(hidden), "b": jnp.zeros(config.head_width)},
+            "out": {"w": jnp.asarray(out), "b": jnp.zeros(3)}}
+    return {**params, "head0": head}
+
+
+# unet.apply jitted once for every test module: an eager run of the network compiles each of its
+# operations apart, which is far slower than compiling it whole.
+apply_jit = jax.jit(unet.apply, static_argnames="config")

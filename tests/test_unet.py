@@ -1,3 +1,7 @@
+"""The U-Net (``jaxdenoise.unet``): sizes, padding, rows, equivariances, the frame, the heads'
+options (``head_sees_normal``, ``coarse_heads``, ``weight_init``, ``filter_blend`` and
+``blend_bilateral``) and the saved form of its configuration."""
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -5,61 +9,94 @@ import pytest
 import trimesh
 
 from jaxdenoise import facet_graph as fg
+from jaxdenoise import feast, filtering
 from jaxdenoise import graph as pg
 from jaxdenoise import mesh as jm
 from jaxdenoise import unet
-from tests.helpers import icosphere_inputs, morton_hierarchy
+from tests.helpers import TINY, apply_jit, identity_head, mesh_inputs, morton_hierarchy
 
-CONFIG = unet.UNetConfig()
+PASSES = 3
+# The options of the bundled network on the tiny one: every head option at once.
+FULL = TINY.replace(frame="principal_axes", head_sees_normal=True, weight_init="he", filter_blend=PASSES,
+                    blend_bilateral=2)
+
+
+def _count(config) -> int:
+    """Parameters that init_params makes, counted from their shapes (nothing is computed)."""
+    shapes = jax.eval_shape(lambda key: unet.init_params(key, config), jax.random.key(0))
+    return sum(a.size for a in jax.tree_util.tree_leaves(shapes))
 
 
 @pytest.fixture(scope="module")
 def sphere():
-    features, hierarchy, n_face = icosphere_inputs(2)
+    """A noisy icosphere(2) (320 faces) with a Morton hierarchy: ``(features, hierarchy, n_face)``."""
+    ico = trimesh.creation.icosphere(2)
+    rng = np.random.default_rng(0)
+    noisy = trimesh.Trimesh(ico.vertices + 0.02 * rng.normal(size=ico.vertices.shape), ico.faces, process=False)
+    features, hierarchy, n_face = mesh_inputs(noisy)
     return jnp.asarray(features), pg.to_device(hierarchy), n_face
 
 
 @pytest.fixture(scope="module")
-def params():
-    return unet.init_params(jax.random.key(0), CONFIG)
+def host_graph(sphere):
+    """Level 0 of the sphere's hierarchy in numpy."""
+    return jax.tree_util.tree_map(np.asarray, sphere[1].graphs[0])
 
 
-@pytest.fixture(scope="module")
-def apply_jit():
-    return jax.jit(unet.apply, static_argnums=3)
+ROWS = slice(1, None, 5)  # the sampled rows of the tests below (one shape: one compile)
+
+
+def _rows(n_face):
+    return jnp.arange(n_face, dtype=jnp.int32)[ROWS]
 
 
 def test_parameter_count_matches_closed_form_and_paper():
+    config = unet.UNetConfig()
     for assignment in ("paper", "translation_invariant"):
-        config = CONFIG.replace(assignment=assignment)
-        counted = sum(a.size for a in jax.tree_util.tree_leaves(unet.init_params(jax.random.key(0), config)))
-        assert counted == unet.n_params(config)
-        assert 0.40e6 <= counted <= 0.52e6  # "about 0.46 M" (reference.md)
-    assert unet.n_params(CONFIG) == 474_199
-    multi = CONFIG.replace(multi_scale=True)
-    assert unet.n_params(multi) == unet.n_params(CONFIG) + (64 + 128) * 1024 + 2 * (1024 + 3 * 1024 + 3)
+        changed = config.replace(assignment=assignment)
+        assert _count(changed) == unet.n_params(changed)
+        assert 0.40e6 <= _count(changed) <= 0.52e6  # "about 0.46 M" (reference.md)
+    assert unet.n_params(config) == 474_199
+    multi = config.replace(multi_scale=True)
+    assert _count(multi) == unet.n_params(multi) == unet.n_params(config) + (64 + 128) * 1024 + 2 * (1024 + 3 * 1024 + 3)
+    seeing = config.replace(head_sees_normal=True)
+    assert _count(seeing) == unet.n_params(seeing) == unet.n_params(config) + 3 * 1024
+    blend = config.replace(filter_blend=4)
+    assert _count(blend) == unet.n_params(blend) == unet.n_params(config) + (1024 + 1) * 5
+    wider = blend.replace(blend_bilateral=3)
+    assert _count(wider) == unet.n_params(wider) == unet.n_params(blend) + (1024 + 1) * 3
+    assert unet.conv_shapes(config)["fuse0"] == (64, 32) and unet.head_inputs(seeing) == {"head0": 35}
 
 
-def test_unit_normals_on_real_rows_zero_on_padding(sphere, params, apply_jit):
+@pytest.mark.parametrize("config", [TINY, FULL], ids=["paper", "every_option"])
+def test_unit_normals_on_real_rows_zero_on_padding(sphere, config):
     features, hierarchy, n_face = sphere
-    normals = np.asarray(apply_jit(params, features, hierarchy, CONFIG))
-    assert normals.shape == (features.shape[0], 3)
+    params = unet.init_params(jax.random.key(0), config)
+    normals = np.asarray(apply_jit(params, features, hierarchy, config))
+    assert normals.shape == (features.shape[0], 3) and n_face < features.shape[0]
     np.testing.assert_allclose(np.linalg.norm(normals[:n_face], axis=1), 1.0, atol=1e-5)
     assert np.all(normals[n_face:] == 0.0)
+    # The rows argument runs the head on those rows only, with the same result.
+    rows = _rows(n_face)
+    sampled = np.asarray(apply_jit(params, features, hierarchy, config, rows))
+    np.testing.assert_allclose(sampled, normals[np.asarray(rows)], atol=1e-6)
 
 
-def test_jit_matches_eager(sphere, params, apply_jit):
-    features, hierarchy, _ = sphere
-    eager = unet.apply(params, features, hierarchy, CONFIG)
-    np.testing.assert_allclose(np.asarray(apply_jit(params, features, hierarchy, CONFIG)), np.asarray(eager), atol=1e-5)
-
-
-def test_rows_argument_runs_the_head_on_those_rows(sphere, params, apply_jit):
+def test_every_layer_reaches_the_output(sphere):
+    # No dead branch in the U-Net's wiring: changing any convolution's or head's weights changes
+    # the normals (which is also what lets each of them receive gradient). He's init, so that the
+    # signal reaches the coarsest level.
     features, hierarchy, n_face = sphere
-    rows = jnp.asarray(np.random.default_rng(0).choice(n_face, 50, replace=False), jnp.int32)
-    full = apply_jit(params, features, hierarchy, CONFIG)
-    sampled = jax.jit(unet.apply, static_argnums=3)(params, features, hierarchy, CONFIG, rows)
-    np.testing.assert_allclose(np.asarray(sampled), np.asarray(full[rows]), atol=1e-6)
+    params = unet.init_params(jax.random.key(5), FULL)
+    base = np.asarray(apply_jit(params, features, hierarchy, FULL))[:n_face]
+    for name in list(unet.conv_shapes(FULL)) + ["head0"]:
+        layer = params[name]
+        if "W" in layer:
+            changed = {**layer, "W": layer["W"] * 3.0}
+        else:
+            changed = {**layer, "out": {**layer["out"], "w": -layer["out"]["w"]}}
+        out = np.asarray(apply_jit({**params, name: changed}, features, hierarchy, FULL))[:n_face]
+        assert np.abs(out - base).max() > 1e-4, name
 
 
 def _relabelled_inputs(prepared, perm, sigma1, sigma2):
@@ -87,19 +124,17 @@ def test_face_permutation_equivariance():
     prepared = jm.prepare(trimesh.creation.icosphere(2))
     n = prepared.n_faces
     rng = np.random.default_rng(1)
-    identity = np.arange(n)
-    base_features, base_h, graphs = _relabelled_inputs(
-        prepared, identity, np.arange(graphs_n(prepared, 1)), np.arange(graphs_n(prepared, 2))
-    )
+    graphs, _ = morton_hierarchy(prepared.faces, jm.face_barycentres(prepared.vertices, prepared.faces))
+    base_features, base_h, _ = _relabelled_inputs(prepared, np.arange(n), np.arange(graphs[1].n_node),
+                                                  np.arange(graphs[2].n_node))
     perm = rng.permutation(n)
     sigma1 = rng.permutation(graphs[1].n_node)
     sigma2 = rng.permutation(graphs[2].n_node)
     features, hierarchy, _ = _relabelled_inputs(prepared, perm, sigma1, sigma2)
-    config = CONFIG.replace(multi_scale=True)
+    config = TINY.replace(multi_scale=True)
     params = unet.init_params(jax.random.key(3), config)
-    run = jax.jit(unet.apply, static_argnums=3)
-    base = [np.asarray(a) for a in run(params, base_features, base_h, config)]
-    permuted = [np.asarray(a) for a in run(params, features, hierarchy, config)]
+    base = [np.asarray(a) for a in apply_jit(params, base_features, base_h, config)]
+    permuted = [np.asarray(a) for a in apply_jit(params, features, hierarchy, config)]
     np.testing.assert_allclose(permuted[0][:n], base[0][perm], atol=1e-5)
     # Level-1 and level-2 heads: new node sigma[a] holds old node a.
     np.testing.assert_allclose(permuted[1][sigma1], base[1][: graphs[1].n_node], atol=1e-5)
@@ -108,172 +143,211 @@ def test_face_permutation_equivariance():
     assert not np.allclose(permuted[0][:n], base[0][:n], atol=1e-3)
 
 
-def graphs_n(prepared, level):
-    barycentres = jm.face_barycentres(prepared.vertices, prepared.faces)
-    graphs, _ = morton_hierarchy(prepared.faces, barycentres)
-    return graphs[level].n_node
+def _rotation(seed):
+    from scipy.spatial.transform import Rotation
+
+    return jnp.asarray(Rotation.random(random_state=seed).as_matrix(), jnp.float32)
 
 
-def test_multi_scale_heads_and_gradients(sphere):
+def test_a_rotated_frame_without_principal_axes_is_the_network_on_rotated_input(sphere):
+    # frame="none": running in frame R is rotating the input by R and the output back.
+    from jaxdenoise import frame
+
     features, hierarchy, n_face = sphere
-    config = CONFIG.replace(multi_scale=True, assignment="translation_invariant")
-    params = unet.init_params(jax.random.key(4), config)
-    outputs = unet.apply(params, features, hierarchy, config)
-    assert [o.shape[0] for o in outputs] == [g.node_mask.shape[0] for g in hierarchy.graphs]
-    for normals, graph in zip(outputs, hierarchy.graphs):
-        mask = np.asarray(graph.node_mask)
-        np.testing.assert_allclose(np.linalg.norm(np.asarray(normals)[mask], axis=1), 1.0, atol=1e-5)
-        assert np.all(np.asarray(normals)[~mask] == 0.0)
-
-    rows = jnp.arange(0, n_face, 3, dtype=jnp.int32)
-    target = features[rows, :3]
-
-    def loss(params):
-        predicted = unet.apply(params, features, hierarchy, CONFIG, rows)
-        return jnp.mean(jnp.sum((predicted - target) ** 2, axis=1))
-
-    base_params = unet.init_params(jax.random.key(5), CONFIG)
-    grads = jax.jit(jax.grad(loss))(base_params)
-    leaves = jax.tree_util.tree_leaves(grads)
-    assert all(np.all(np.isfinite(np.asarray(g))) for g in leaves)
-    # Every layer receives gradient (no dead branch in the U-Net wiring).
-    for name in unet.conv_shapes(CONFIG):
-        assert float(jnp.abs(grads[name]["W"]).max()) > 0.0, name
+    params = unet.init_params(jax.random.key(0), TINY)
+    rotation = _rotation(1)
+    in_frame = np.asarray(apply_jit(params, features, hierarchy, TINY, frame_rotation=rotation))
+    by_hand = np.asarray(apply_jit(params, frame.to_frame(features, rotation), hierarchy, TINY)) @ np.asarray(rotation)
+    np.testing.assert_allclose(in_frame, by_hand, atol=1e-5)
+    # ... and it is a different network output (the untrained network is far from invariant).
+    plain = np.asarray(apply_jit(params, features, hierarchy, TINY))
+    assert np.abs(plain - in_frame).max() > 1e-2
+    # The identity changes nothing.
+    same = np.asarray(apply_jit(params, features, hierarchy, TINY, frame_rotation=jnp.eye(3)))
+    np.testing.assert_allclose(same, plain, atol=1e-6)
 
 
-def _identity_head(params, config):
-    """Head weights that return each face's own input normal: zero on the U-Net's features, and
-    the pair (n, -n) through the leaky ReLU, since lrelu(t) - lrelu(-t) = (1 + slope) t."""
-    w0 = config.widths[0]
-    hidden = np.zeros((w0 + 3, config.head_width), np.float32)
-    hidden[w0:, :3], hidden[w0:, 3:6] = np.eye(3), -np.eye(3)
-    out = np.zeros((config.head_width, 3), np.float32)
-    out[:3], out[3:6] = np.eye(3), -np.eye(3)
-    out /= 1.0 + config.negative_slope
-    head = {"hidden": {"w": jnp.asarray(hidden), "b": jnp.zeros(config.head_width)},
-            "out": {"w": jnp.asarray(out), "b": jnp.zeros(3)}}
+def _with_blend(params, config, bias=None):
+    """``params`` whose level-0 head blends with no weights but the bias ``bias``; with a
+    ``bias``, the head's own output layer is zero, so its normal is that blend alone."""
+    head = dict(params["head0"])
+    if bias is not None:
+        head["out"] = jax.tree_util.tree_map(jnp.zeros_like, head["out"])
+    head["blend"] = {"w": jnp.zeros((config.head_width, config.blend_bases)),
+                     "b": jnp.zeros(config.blend_bases) if bias is None else jnp.asarray(bias, jnp.float32)}
     return {**params, "head0": head}
 
 
-@pytest.mark.parametrize("frame", ["none", "principal_axes"])
-def test_head_that_sees_the_input_normal_can_return_it_exactly(sphere, frame):
+def test_head_that_sees_the_input_normal_can_return_it_exactly(sphere):
     # Without the option no face sees its own normal apart from its neighbours' (FeaSt averages
     # over the neighbourhood), so the identity, the right answer on a clean mesh, is out of reach.
+    # In the principal-axis frame, the normal goes in and comes back out of the frame.
     features, hierarchy, n_face = sphere
-    config = CONFIG.replace(head_sees_normal=True, frame=frame)
-    assert unet.n_params(config) == unet.n_params(CONFIG) + 3 * 1024
-    params = _identity_head(unet.init_params(jax.random.key(0), config), config)
-    normals = np.asarray(unet.apply(params, features, hierarchy, config))
+    params = _with_blend(identity_head(unet.init_params(jax.random.key(0), FULL), FULL), FULL)
+    normals = np.asarray(apply_jit(params, features, hierarchy, FULL))
     np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
-    rows = jnp.arange(0, n_face, 7, dtype=jnp.int32)
-    on_rows = np.asarray(unet.apply(params, features, hierarchy, config, rows))
+    rows = _rows(n_face)
+    on_rows = np.asarray(apply_jit(params, features, hierarchy, FULL, rows))
     np.testing.assert_allclose(on_rows, np.asarray(features[rows, :3]), atol=1e-5)
 
 
-def test_assignment_init_std_decides_whether_the_first_assignment_starts_uniform(sphere):
-    from jaxdenoise import feast
-
-    features, hierarchy, _ = sphere
-    g0 = hierarchy.graphs[0]
-    real = np.asarray(g0.node_mask)[np.asarray(g0.receivers)]
-    largest = {}
-    for std in (0.05, 1.0):
-        params = unet.init_params(jax.random.key(0), CONFIG.replace(assignment_init_std=std))
-        assert np.std(np.asarray(params["down0"]["u"])) == pytest.approx(std, rel=0.3)
-        q = jax.nn.softmax(feast.assignment_logits(params["down0"], features, g0, "paper"), axis=-1)
-        largest[std] = float(np.asarray(q)[real].max(axis=1).mean())
-    assert largest[0.05] < 0.15  # 1/9 = 0.11: a plain mean over the neighbourhood
-    assert largest[1.0] > 0.3
-    with pytest.raises(ValueError, match="assignment_init_std"):
-        CONFIG.replace(assignment_init_std=-1.0)
-
-
-@pytest.mark.parametrize("frame", ["none", "principal_axes"])
-def test_without_barycentre_features_only_the_normals_and_the_frame_matter(sphere, params, apply_jit, frame):
+@pytest.mark.parametrize("chosen", [0, 2, 4])
+def test_a_head_that_gives_only_one_blend_weight_returns_that_basis_exactly(sphere, host_graph, chosen):
+    # Zero output layer, blend bias one-hot: the normal is the chosen basis (a pass's mean, or with
+    # chosen > PASSES a bilateral pass), in the input's coordinates although the network works in
+    # its principal-axis frame (both filters commute with a rotation).
     features, hierarchy, n_face = sphere
-    blind = CONFIG.replace(barycentre_features=False, frame=frame)
-    assert unet.n_params(blind) == unet.n_params(CONFIG)  # the inputs are zeroed, not dropped
-    # Moving every barycentre by the same offset keeps the principal-axis frame (made unique by
-    # stretching and skewing the sphere's barycentres), so a blind network's output stays the
-    # same while the paper's changes.
-    centres = features[:n_face, 3:6]
-    features = features.at[:n_face, 3:6].set(centres * jnp.array([1.0, 0.7, 0.4]) + 0.5 * centres**2)
-    moved = features.at[:n_face, 3:6].add(jnp.array([0.3, -0.2, 0.1]))
-    seeing = CONFIG.replace(frame=frame)
-    out = {name: (np.asarray(apply_jit(params, features, hierarchy, c)), np.asarray(apply_jit(params, moved, hierarchy, c)))
-           for name, c in (("blind", blind), ("seeing", seeing))}
-    np.testing.assert_allclose(*out["blind"], atol=1e-6)
-    assert np.abs(out["seeing"][0] - out["seeing"][1]).max() > 1e-3
-    # ... and it is not constant in the normals.
-    flipped = features.at[:n_face, :3].multiply(-1.0)
-    assert np.abs(np.asarray(apply_jit(params, flipped, hierarchy, blind)) - out["blind"][0]).max() > 1e-3
+    params = _with_blend(unet.init_params(jax.random.key(1), FULL), FULL, np.eye(FULL.blend_bases)[chosen])
+    expected = np.asarray(unet.blending_normals(features, hierarchy.graphs[0], FULL))[:, chosen]
+    if chosen > PASSES:  # the bilateral filtering, pass chosen - PASSES
+        assert not np.allclose(expected[:n_face], np.asarray(unet.neighbourhood_means(
+            features[:, :3], hierarchy.graphs[0], PASSES))[:n_face, chosen - PASSES], atol=1e-3)
+    normals = np.asarray(apply_jit(params, features, hierarchy, FULL))
+    np.testing.assert_allclose(normals[:n_face], expected[:n_face], atol=1e-5)
+    assert np.all(normals[n_face:] == 0.0)
+    rows = _rows(n_face)
+    np.testing.assert_allclose(np.asarray(apply_jit(params, features, hierarchy, FULL, rows)),
+                               expected[np.asarray(rows)], atol=1e-5)
+
+
+def _reference_means(normals, senders, receivers, n, passes):
+    """The k-pass means by a dense adjacency matrix: n_k = normalise(A n_{k-1})."""
+    adjacency = np.zeros((n, n))
+    real = (senders < n) & (receivers < n)
+    np.add.at(adjacency, (receivers[real], senders[real]), 1.0)
+    out, current = [normals], normals
+    for _ in range(passes):
+        summed = adjacency @ current
+        current = summed / np.linalg.norm(summed, axis=1, keepdims=True)
+        out.append(current)
+    return np.stack(out, axis=1)
+
+
+def test_neighbourhood_means_are_the_k_pass_means_and_zero_on_padding(sphere, host_graph):
+    features, hierarchy, n_face = sphere
+    means = np.asarray(unet.neighbourhood_means(features[:, :3], hierarchy.graphs[0], PASSES))
+    assert means.shape == (features.shape[0], PASSES + 1, 3)
+    expected = _reference_means(np.asarray(features[:n_face, :3], np.float64), host_graph.senders,
+                                host_graph.receivers, n_face, PASSES)
+    np.testing.assert_allclose(means[:n_face], expected, atol=1e-5)
+    assert np.all(means[n_face:] == 0.0)
+    # A pass smooths: on the noisy sphere the mean is nearer the true (radial) normal.
+    radial = np.asarray(features[:n_face, 3:6]) / np.linalg.norm(features[:n_face, 3:6], axis=1, keepdims=True)
+    cosines = [np.mean(np.sum(means[:n_face, k] * radial, axis=1)) for k in range(PASSES + 1)]
+    assert cosines[1] > cosines[0] + 1e-3
+
+
+def _roof(n: int = 8, slope: float = 0.7) -> trimesh.Trimesh:
+    """A grid of n x n squares, two triangles each, folded along its middle column line into a
+    symmetric roof: every triangle has the same area, and the ridge is a crease of 2 atan(slope)."""
+    x, y = np.meshgrid(np.arange(n + 1, dtype=float), np.arange(n + 1, dtype=float), indexing="ij")
+    vertices = np.stack([x.ravel(), y.ravel(), slope * (n / 2 - np.abs(x.ravel() - n / 2))], axis=1)
+    index = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b, c, d = index[:-1, :-1].ravel(), index[1:, :-1].ravel(), index[1:, 1:].ravel(), index[:-1, 1:].ravel()
+    faces = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def test_bilateral_passes_match_bilateral_filtering_where_every_face_weighs_the_same():
+    # The filter weighs faces by area, the network's passes do not: on a mesh of equal areas the
+    # two are the same filter, pass by pass, and near the ridge they are far from the input.
+    roof = _roof()
+    features, hierarchy, n_face = mesh_inputs(roof)
+    areas = roof.area_faces
+    assert np.allclose(areas, areas[0])
+    features = jnp.asarray(features)
+    passes = np.asarray(unet.bilateral_passes(features[:, :3], features[:, 3:6], pg.to_device(hierarchy).graphs[0], 3))
+    assert passes.shape == (features.shape[0], 3, 3)
+    for k in range(3):
+        expected = filtering.bilateral_normals(roof.vertices, roof.faces, normal_iterations=k + 1,
+                                               **unet.BLEND_BILATERAL)
+        np.testing.assert_allclose(passes[:n_face, k], expected, atol=2e-5)
+    assert np.all(passes[n_face:] == 0.0)
+    # Not a trivial case: the filter turns the faces by the ridge.
+    moved = np.degrees(np.arccos(np.clip(np.sum(passes[:n_face, 2] * np.asarray(features[:n_face, :3]), axis=1), -1, 1)))
+    assert moved.max() > 1.0
+
+
+def _coarse_signal(params, features, hierarchy):
+    """The root mean square of the bottom of the U-Net (after ``bottom1``), computed layer by
+    layer as :func:`jaxdenoise.unet.apply` wires it, for the paper's assignment and layout."""
+    g0, g1, g2 = hierarchy.graphs
+    c0, c1 = hierarchy.clusters
+
+    def conv(name, x, graph):
+        return jax.nn.leaky_relu(feast.feast(params[name], x, graph), TINY.negative_slope)
+
+    x = conv("down0", features, g0)
+    x = conv("down1", unet.max_pool(x, c0, g1), g1)
+    x = conv("bottom1", conv("bottom0", unet.max_pool(x, c1, g2), g2), g2)
+    return jnp.sqrt(jnp.sum(jnp.where(g2.node_mask[:, None], x, 0.0) ** 2) / (jnp.sum(g2.node_mask) * x.shape[1]))
 
 
 def test_he_init_keeps_the_signal_down_the_u_net_and_the_reference_init_does_not(sphere):
-    features, hierarchy, _ = sphere
+    features, hierarchy, n_face = sphere
     with pytest.raises(ValueError, match="weight_init"):
-        CONFIG.replace(weight_init="glorot")
+        TINY.replace(weight_init="glorot")
+    signal = jax.jit(_coarse_signal)  # one program: both inits have the same shapes
     coarse_rms = {}
     for init in unet.WEIGHT_INITS:
-        config = CONFIG.replace(weight_init=init)
-        params = unet.init_params(jax.random.key(0), config)
+        params = unet.init_params(jax.random.key(0), TINY.replace(weight_init=init))
         if init == "he":
-            d_in = unet.conv_shapes(config)["bottom1"][0]
-            assert np.std(np.asarray(params["bottom1"]["W"])) == pytest.approx((2 * 9 / d_in) ** 0.5, rel=0.05)
-        taps = {}
-        unet.apply(params, features, hierarchy, config, taps=taps)
-        mask = np.asarray(hierarchy.graphs[2].node_mask)
-        coarse_rms[init] = float(np.sqrt(np.mean(np.asarray(taps["bottom1"])[mask] ** 2)))
-    input_rms = float(np.sqrt(np.mean(np.asarray(features)[np.asarray(hierarchy.graphs[0].node_mask)] ** 2)))
+            d_in = unet.conv_shapes(TINY)["bottom1"][0]
+            assert np.std(np.asarray(params["bottom1"]["W"])) == pytest.approx((2 * TINY.m / d_in) ** 0.5, rel=0.1)
+        coarse_rms[init] = float(signal(params, features, hierarchy))
+    input_rms = float(np.sqrt(np.mean(np.asarray(features[:n_face]) ** 2)))
     assert 0.1 * input_rms < coarse_rms["he"] < 10 * input_rms, (coarse_rms, input_rms)
     assert coarse_rms["reference"] < 0.05 * input_rms, (coarse_rms, input_rms)
 
 
-@pytest.mark.parametrize("frame", ["none", "principal_axes"])
-def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_correction(sphere, frame):
+def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_correction(sphere):
     features, hierarchy, n_face = sphere
     with pytest.raises(ValueError, match="coarse_heads"):
         unet.UNetConfig(coarse_heads="mean")
-    config = CONFIG.replace(multi_scale=True, coarse_heads="residual", frame=frame, weight_init="he")
+    config = TINY.replace(multi_scale=True, coarse_heads="residual", frame="principal_axes", weight_init="he")
     params = unet.init_params(jax.random.key(6), config)
-    fine, level1, level2 = (np.asarray(o, np.float64) for o in unet.apply(params, features, hierarchy, config))
+    outputs = [np.asarray(o, np.float64) for o in apply_jit(params, features, hierarchy, config)]
     # At initialisation each coarse normal is the normalised mean of its children's, computed
     # here in numpy from the cluster maps (in the input's frame: the mean commutes with rotation).
-    for children, parents, cluster, graph in ((fine, level1, hierarchy.clusters[0], hierarchy.graphs[1]),
-                                               (level1, level2, hierarchy.clusters[1], hierarchy.graphs[2])):
+    for level in (1, 2):
+        children, parents = outputs[level - 1], outputs[level]
+        cluster, graph = hierarchy.clusters[level - 1], hierarchy.graphs[level]
         sums = np.zeros_like(parents)
         np.add.at(sums, np.asarray(cluster), children)
         mask = np.asarray(graph.node_mask)
         expected = sums[mask] / np.linalg.norm(sums[mask], axis=1, keepdims=True)
         np.testing.assert_allclose(parents[mask], expected, atol=1e-5)
         assert np.all(parents[~mask] == 0.0)
-    # The coarse heads' last layers start at zero, yet get gradient: they learn a correction.
-    target = jnp.asarray(np.tile([0.0, 0.0, 1.0], (level1.shape[0], 1)))
-    grads = jax.grad(lambda p: jnp.sum((unet.apply(p, features, hierarchy, config)[1] - target) ** 2))(params)
+    # The coarse heads' last layers start at zero, and they are used: a correction can be learned.
     assert float(jnp.abs(params["head1"]["out"]["w"]).max()) == 0.0
-    assert float(jnp.abs(grads["head1"]["out"]["w"]).max()) > 0.0
-    with pytest.raises(ValueError, match="without rows"):
-        unet.apply(params, features, hierarchy, config, jnp.arange(4, dtype=jnp.int32))
+    head1 = {**params["head1"], "out": {**params["head1"]["out"], "b": jnp.array([0.5, -0.3, 0.2])}}
+    moved = np.asarray(apply_jit({**params, "head1": head1}, features, hierarchy, config)[1])
+    assert np.abs(moved - outputs[1]).max() > 1e-2
+    with pytest.raises(ValueError, match="without rows"):  # raised while tracing: nothing runs
+        apply_jit(params, features, hierarchy, config, jnp.arange(4, dtype=jnp.int32))
 
 
-@pytest.mark.parametrize("frame", ["none", "principal_axes"])
-def test_head_taps_give_the_head_what_it_sees(sphere, frame):
-    # bench_head_refit refits the head alone on these: the level-0 head applied to them, taken
-    # back out of the frame, must be the network's output exactly, blend and sign flip included.
-    features, hierarchy, n_face = sphere
-    config = CONFIG.replace(head_sees_normal=True, frame=frame, filter_blend=2, blend_bilateral=1, weight_init="he")
-    params = unet.init_params(jax.random.key(3), config)
-    blend = params["head0"]["blend"]
-    params["head0"]["blend"] = {"w": 0.01 * jax.random.normal(jax.random.key(4), blend["w"].shape), "b": blend["b"] + 0.3}
-    flip = jnp.diag(jnp.array([1.0, -1.0, -1.0]))
-    taps = {}
-    normals = np.asarray(unet.apply(params, features, hierarchy, config, frame_rotation=flip, head_taps=taps))
-    assert taps["bases"].shape == (features.shape[0], config.blend_bases, 3)
-    if frame == "none":  # no frame of its own: it works in the rotated coordinates
-        np.testing.assert_array_equal(np.asarray(taps["axes"]), np.asarray(flip))
-    head = unet.level0_head(params["head0"], taps["inputs"], config, taps["bases"])
-    back = np.asarray(head @ taps["axes"])
-    np.testing.assert_allclose(back[:n_face], normals[:n_face], atol=1e-5)
-    # The blend matters here: without the bases the head gives other normals.
-    alone = np.asarray(unet.level0_head(params["head0"], taps["inputs"], config) @ taps["axes"])
-    assert np.max(np.abs(alone[:n_face] - normals[:n_face])) > 1e-2
+@pytest.mark.parametrize("changes, words", [
+    ({"filter_blend": -1}, "-1"), ({"filter_blend": 2.5}, "2.5"), ({"filter_blend": True}, "True"),
+    ({"filter_blend": 2, "blend_bilateral": -2}, "-2"), ({"blend_bilateral": 3}, "filter_blend"),
+    ({"frame": "local"}, "frame must be one of"), ({"widths": (8, 16)}, "widths needs 3"),
+    ({"in_features": 3}, "in_features must be at least 6"), ({"assignment": "softmax"}, "assignment must be"),
+    ({"layout": "dense"}, "layout must be"),
+])
+def test_a_network_that_cannot_work_is_refused_by_value(changes, words):
+    with pytest.raises(ValueError, match=words):
+        TINY.replace(**changes)
+
+
+def test_the_config_round_trips_and_reads_retired_fields_at_their_neutral_values_only():
+    saved = FULL.to_dict()
+    assert saved["widths"] == [8, 16, 16] and unet.UNetConfig.from_dict(saved) == FULL
+    assert unet.UNetConfig.from_dict({**saved, **unet.RETIRED_FIELDS}) == FULL
+    for name, value in (("frame_rings", 2), ("assignment_init_std", 1.0), ("barycentre_features", False),
+                        ("prefilter", "bilateral")):
+        with pytest.raises(ValueError, match=f"old.msgpack uses the retired network option {name}"):
+            unet.UNetConfig.from_dict({**saved, name: value}, "old.msgpack")
+    with pytest.raises(ValueError, match="old.msgpack has unknown network options: depth, taps"):
+        unet.UNetConfig.from_dict({**saved, "taps": 1, "depth": 4}, "old.msgpack")
+    # Missing fields take their defaults (a file older than them).
+    assert unet.UNetConfig.from_dict({"m": 4}) == unet.UNetConfig(m=4)

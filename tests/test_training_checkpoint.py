@@ -1,0 +1,172 @@
+"""``jaxdenoise.training.checkpoint``: a run's whole state saved and restored exactly, what a
+checkpoint says of its run, and a new run started from saved parameters."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import trimesh
+
+from jaxdenoise import unet, weights
+from jaxdenoise.training import checkpoint
+from jaxdenoise.training.config import config_to_dict
+from jaxdenoise.training.examples import make_example
+from tests.helpers import TINY, apply_jit, tiny_train_config
+
+
+def _leaves_equal(a, b) -> bool:
+    return all(np.array_equal(np.asarray(x), np.asarray(y))
+               for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+
+
+@pytest.fixture(scope="module")
+def example():
+    sphere = trimesh.creation.icosphere(2)  # 320 faces
+    noisy = np.asarray(sphere.vertices) + 0.02 * np.random.default_rng(0).normal(size=sphere.vertices.shape)
+    return make_example(noisy, np.asarray(sphere.vertices), np.asarray(sphere.faces))
+
+
+def test_a_checkpoint_restores_params_optimiser_step_generator_and_history_exactly(tmp_path):
+    config = tiny_train_config()
+    state = checkpoint.init_state(config)
+    # Move everything away from its initial value (in numpy: no program to compile).
+    state.params = jax.tree_util.tree_map(lambda a: np.asarray(a) + 0.5, state.params)
+    state.opt_state = jax.tree_util.tree_map(lambda a: np.asarray(a) + 1, state.opt_state)
+    state.step, state.history = 3, [{"step": 3, "loss": 12.5, "mesh": "ico"}]
+    state.rng.integers(10, size=7)
+    path = checkpoint.save_checkpoint(tmp_path / "run" / "checkpoint.msgpack", state, config)
+    assert path.is_file() and not path.with_name(path.name + ".tmp").exists()
+    fresh = checkpoint.init_state(config)
+    restored, saved_config = checkpoint.load_checkpoint(path, fresh)
+    assert saved_config == config_to_dict(config)
+    assert restored.step == 3 and restored.history == state.history
+    assert _leaves_equal(restored.params, state.params) and _leaves_equal(restored.opt_state, state.opt_state)
+    assert not _leaves_equal(restored.params, fresh.params) and not _leaves_equal(restored.opt_state, fresh.opt_state)
+    assert jax.tree_util.tree_structure(restored.opt_state) == jax.tree_util.tree_structure(fresh.opt_state)
+    # The generator continues where it stopped.
+    np.testing.assert_array_equal(restored.rng.integers(2**31, size=5), state.rng.integers(2**31, size=5))
+
+
+def test_the_initial_state_follows_the_seed_and_its_generator_the_example_seed():
+    base = tiny_train_config(seed=3)
+    later = base.replace(example_seed=4)
+    assert _leaves_equal(checkpoint.init_state(base).params, checkpoint.init_state(later).params)
+    assert checkpoint.init_state(base).rng.integers(2**31) != checkpoint.init_state(later).rng.integers(2**31)
+    assert not _leaves_equal(checkpoint.init_state(base).params, checkpoint.init_state(base.replace(seed=4)).params)
+
+
+def test_saved_run_and_load_network_read_checkpoints_model_files_and_the_bundled_model(tmp_path):
+    config = tiny_train_config(steps=5, network=TINY.replace(frame="principal_axes"))
+    state = checkpoint.init_state(config)
+    state.step, state.history = 2, [{"step": 1, "loss": 3.0}, {"step": 2, "loss": 2.0}]
+    path = checkpoint.save_checkpoint(tmp_path / "checkpoint.msgpack", state, config)
+    run = checkpoint.read_saved_run(path)
+    assert run.network == config.network and run.step == 2 and run.history == state.history
+    assert run.config["steps"] == 5 and _leaves_equal(run.params, state.params)
+    params, network, description = checkpoint.load_network(path)
+    assert network == config.network and _leaves_equal(params, state.params)
+    assert description == f"checkpoint {path} at step 2"
+    model = weights.save_model(tmp_path / "model.msgpack", state.params, config.network)
+    params, network, description = checkpoint.load_network(model)
+    assert network == config.network and _leaves_equal(params, state.params) and description == f"model {model}"
+    if weights.bundled_bytes() is not None:
+        params, network, description = checkpoint.load_network()
+        assert network == weights.bundled_model()[1] and "bundled" in description
+
+
+def test_a_checkpoint_of_a_retired_network_option_is_refused_by_name(tmp_path):
+    import json
+
+    from flax import serialization
+
+    config = tiny_train_config()
+    path = checkpoint.save_checkpoint(tmp_path / "checkpoint.msgpack", checkpoint.init_state(config), config)
+    payload = serialization.msgpack_restore(path.read_bytes())
+    saved = json.loads(payload["config"])
+    saved["network"]["prefilter"] = "bilateral"
+    payload["config"] = json.dumps(saved)
+    with pytest.raises(ValueError, match="retired network option prefilter"):
+        checkpoint.saved_run(payload, "old.msgpack")
+
+
+def test_initial_params_refuse_a_missing_file_junk_and_other_shapes(tmp_path):
+    template = unet.init_params(jax.random.key(1), TINY)
+    with pytest.raises(FileNotFoundError, match="no file at"):
+        checkpoint.initial_params(tmp_path / "absent.msgpack", template)
+    from flax import serialization
+
+    (tmp_path / "junk.msgpack").write_bytes(serialization.msgpack_serialize({"step": 1}))
+    with pytest.raises(ValueError, match="neither a checkpoint nor a model file"):
+        checkpoint.initial_params(tmp_path / "junk.msgpack", template)
+    wider = TINY.replace(head_width=48)
+    path = weights.save_model(tmp_path / "wide.msgpack", unet.init_params(jax.random.key(2), wider), wider)
+    with pytest.raises(ValueError, match="params/head0/hidden/w of shape"):
+        checkpoint.initial_params(path, template)
+    # A file of the same network gives its own parameters.
+    same = weights.save_model(tmp_path / "same.msgpack", template, TINY)
+    assert _leaves_equal(checkpoint.initial_params(same, unet.init_params(jax.random.key(3), TINY)), template)
+
+
+def _moved(params, path, rows=None):
+    """``params`` with the entry at ``path`` (keys) set to ones where ``rows`` (an index) says."""
+    params = jax.tree_util.tree_map(lambda a: a, params)  # a copy of the dicts
+    *keys, last = path
+    leaf = params
+    for key in keys:
+        leaf = leaf[key]
+    leaf[last] = leaf[last].at[rows if rows is not None else ...].set(1.0)
+    return params
+
+
+def _outputs(params, example, config):
+    return np.asarray(apply_jit(params, jnp.asarray(example.features), example.hierarchy, config))
+
+
+# Each network below starts from the one before it, so the tests chain four configurations.
+PLAIN = TINY.replace(weight_init="he", frame="principal_axes")
+SEEING = PLAIN.replace(head_sees_normal=True)
+PASSES = 3
+BLENDING = SEEING.replace(filter_blend=PASSES)
+BILATERAL = BLENDING.replace(blend_bilateral=2)
+
+
+def test_a_network_whose_head_did_not_see_the_normal_starts_a_seeing_one_at_its_output(example, tmp_path):
+    config = tiny_train_config(network=PLAIN)
+    state = checkpoint.init_state(config)
+    path = checkpoint.save_checkpoint(tmp_path / "checkpoint.msgpack", state, config)
+    params = checkpoint.initial_params(path, unet.init_params(jax.random.key(1), SEEING))
+    w0 = TINY.widths[0]
+    assert params["head0"]["hidden"]["w"].shape == (w0 + 3, TINY.head_width)
+    assert float(jnp.abs(params["head0"]["hidden"]["w"][w0:]).max()) == 0.0
+    started = _outputs(params, example, SEEING)
+    np.testing.assert_allclose(started, _outputs(state.params, example, PLAIN), atol=1e-6)
+    # The new rows are used (so training can move them and use the face's own normal).
+    moved = _outputs(_moved(params, ("head0", "hidden", "w"), slice(w0, None)), example, SEEING)
+    assert np.abs(moved - started).max() > 1e-2
+
+
+def test_a_model_without_the_blend_starts_a_blending_network_at_its_own_output(example, tmp_path):
+    plain = unet.init_params(jax.random.key(2), SEEING)
+    path = weights.save_model(tmp_path / "plain.msgpack", plain, SEEING)
+    started = checkpoint.initial_params(path, unet.init_params(jax.random.key(3), BLENDING))
+    out = _outputs(started, example, BLENDING)
+    np.testing.assert_array_equal(out, _outputs(plain, example, SEEING))
+    # The blend weights start at zero, and are used.
+    assert float(jnp.abs(started["head0"]["blend"]["w"]).max()) == 0.0
+    assert np.abs(_outputs(_moved(started, ("head0", "blend", "b")), example, BLENDING) - out).max() > 1e-2
+
+
+def test_a_blending_model_starts_a_network_with_bilateral_bases_at_its_own_output(example, tmp_path):
+    old = unet.init_params(jax.random.key(4), BLENDING)
+    # A trained blend is not zero: give the saved one weights, which must carry over unchanged.
+    old["head0"]["blend"] = {"w": 0.01 * jax.random.normal(jax.random.key(5), old["head0"]["blend"]["w"].shape),
+                             "b": jnp.arange(PASSES + 1, dtype=jnp.float32) / 10}
+    path = weights.save_model(tmp_path / "blend.msgpack", old, BLENDING)
+    started = checkpoint.initial_params(path, unet.init_params(jax.random.key(6), BILATERAL))
+    np.testing.assert_array_equal(np.asarray(started["head0"]["blend"]["w"][:, :PASSES + 1]),
+                                  np.asarray(old["head0"]["blend"]["w"]))
+    assert float(jnp.abs(started["head0"]["blend"]["w"][:, PASSES + 1:]).max()) == 0.0
+    out = _outputs(started, example, BILATERAL)
+    np.testing.assert_allclose(out, _outputs(old, example, BLENDING), atol=1e-6)
+    moved = _outputs(_moved(started, ("head0", "blend", "b"), slice(PASSES + 1, None)), example, BILATERAL)
+    assert np.abs(moved - out).max() > 1e-2

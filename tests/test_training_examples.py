@@ -1,0 +1,170 @@
+"""``jaxdenoise.training.examples``: training meshes, examples, their sources and the pool."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from jaxdenoise import features, mesh, noise
+from jaxdenoise.training.examples import (ExamplePool, ExampleSource, TrainingMesh, crease_angles, make_example,
+                                          manifest_categories, split_validation, training_mesh, validation_examples)
+from tests.helpers import tiny_train_config
+
+
+@pytest.fixture(scope="module")
+def ico():
+    return training_mesh("ico", trimesh.creation.icosphere(3))  # 1280 faces
+
+
+@pytest.fixture(scope="module")
+def small():
+    return training_mesh("small", trimesh.creation.icosphere(2))  # 320 faces
+
+
+def test_example_targets_are_clean_normals_and_padding_is_zero(ico):
+    offset = noise.displacements(ico.vertices, ico.faces, 0.3, rng=0)
+    example = make_example(ico.vertices + offset, ico.vertices, ico.faces)
+    n = example.n_faces
+    assert n == 1280 and example.valid.size == n
+    np.testing.assert_allclose(np.linalg.norm(example.targets[:n], axis=1), 1.0, atol=1e-5)
+    assert not example.targets[n:].any() and not example.features[n:].any()
+    # The noise moved the input normals away from the targets.
+    assert np.mean(np.sum(example.features[:n, :3] * example.targets[:n], axis=1)) < 0.999
+    # The inputs are inference's (the same preprocessing), and row k's target is row k's face.
+    prepared = mesh.prepare(trimesh.Trimesh(ico.vertices + offset, ico.faces, process=False))
+    inputs = features.network_inputs(prepared.vertices, prepared.faces)
+    np.testing.assert_array_equal(example.features, inputs.features)
+    clean = mesh.face_normals_and_areas(ico.vertices, ico.faces)[0][inputs.order]
+    np.testing.assert_allclose(example.targets[:n], clean, atol=1e-6)
+
+
+def test_a_patch_example_holds_those_faces_only(ico):
+    face_ids = np.arange(0, 1280, 2)
+    example = make_example(ico.vertices, ico.vertices, ico.faces, face_ids)
+    assert example.n_faces == 640 and example.valid.size == 640
+    # Clean input: the features' normals are the targets, in the same rows.
+    np.testing.assert_allclose(example.features[:640, :3], example.targets[:640], atol=1e-5)
+
+
+def test_chamfer_examples_carry_the_noisy_mesh_in_network_order_and_clean_points(small):
+    offset = noise.displacements(small.vertices, small.faces, 0.3, rng=1)
+    example = make_example(small.vertices + offset, small.vertices, small.faces, chamfer_points=500)
+    data, n, n_pad = example.unregistered, example.n_faces, example.features.shape[0]
+    assert data.faces.shape == (n_pad, 3) and data.face_mask.sum() == n and not data.face_mask[n:].any()
+    assert (data.faces[n:] == data.vertices.shape[0] - 1).all()
+    # Row k of the faces is the face whose noisy normal is row k of the features.
+    normals = mesh.face_normals_and_areas(data.vertices.astype(np.float64), data.faces[:n])[0]
+    np.testing.assert_allclose(normals, example.features[:n, :3], atol=1e-4)
+    assert data.target_points.shape == (500, 3) and data.target_mask.all()
+    # In the noisy mesh's normalised frame: the clean sphere's points lie near its vertices.
+    used = data.vertices[np.unique(data.faces[:n])]
+    gaps = np.linalg.norm(data.target_points[:, None] - used[None], axis=-1).min(axis=1)
+    assert gaps.min() > 0 and np.median(gaps) < 0.05
+    # With vertex targets: one clean vertex per vertex of the example, padded and masked.
+    vertices = make_example(small.vertices + offset, small.vertices, small.faces, chamfer_points=500,
+                            chamfer_target="vertices").unregistered
+    count = int(vertices.target_mask.sum())
+    assert count == len(small.vertices) < vertices.target_points.shape[0] and not vertices.target_mask[count:].any()
+    # Angle-loss examples carry none of this.
+    assert make_example(small.vertices, small.vertices, small.faces).unregistered is None
+
+
+def _subdivided_box():
+    box = trimesh.creation.box()
+    for _ in range(3):
+        box = box.subdivide()
+    return box  # 768 faces: flat sides with 90-degree edges
+
+
+def test_crease_angles_are_90_degrees_along_the_edges_of_a_box_and_0_inside_its_sides():
+    box = _subdivided_box()
+    example = make_example(box.vertices, box.vertices, box.faces)
+    crease = example.crease[example.valid]
+    # A face touches an edge of the box when one of its vertices lies on two sides at once.
+    on_sides = np.sum(np.isclose(np.abs(box.vertices), 0.5), axis=1)
+    touching = (on_sides[box.faces] >= 2).any(axis=1)
+    assert np.all(np.isin(np.round(crease, 3), [0.0, 90.0]))
+    assert np.sum(crease > 45) == np.sum(touching)
+    assert np.all(example.crease[example.n_faces:] == 0.0)
+    np.testing.assert_array_equal(crease_angles(example.targets, example.hierarchy.graphs[0]), example.crease)
+
+
+def test_training_mesh_refuses_noisy_versions_with_other_faces():
+    sphere = trimesh.creation.icosphere(1)
+    real = trimesh.Trimesh(sphere.vertices * 1.01, sphere.faces, process=False)
+    m = training_mesh("ico", sphere, {"n2": real}, "smooth")
+    assert m.n_faces == 80 and set(m.noisy) == {"n2"} and m.category == "smooth"
+    flipped = trimesh.Trimesh(sphere.vertices, sphere.faces[:, ::-1], process=False)
+    with pytest.raises(mesh.MeshError, match="ico n1: the noisy mesh does not share the original's faces"):
+        training_mesh("ico", sphere, {"n1": flipped})
+
+
+def test_split_validation_splits_names_as_it_splits_the_meshes_of_those_names():
+    names = [f"mesh{i:02d}" for i in range(12)]
+    meshes = [TrainingMesh(n, np.zeros((3, 3)), np.array([[0, 1, 2]])) for n in names]
+    fit, held = split_validation(meshes, 3, seed=5)
+    fit_names, held_names = split_validation(names, 3, seed=5)
+    assert [m.name for m in fit] == fit_names and [m.name for m in held] == held_names
+    assert len(held_names) == 3 and sorted(fit_names + held_names) == names
+    assert split_validation(names, 3, seed=6)[1] != held_names
+    assert split_validation(names, 0) == (names, [])
+    with pytest.raises(ValueError, match="cannot hold back 12 of 12"):
+        split_validation(names, 12)
+
+
+def test_manifest_categories_reads_the_originals_from_the_manifest(tmp_path):
+    (tmp_path / "train").mkdir()
+    (tmp_path / "MANIFEST.tsv").write_text("path\tcategory\n"
+                                           "synthetic/train/original/bunny.obj\tsmooth\n"
+                                           "synthetic/train/noisy/bunny_n1.obj\tsmooth\n"
+                                           "synthetic/train/original/fandisk.obj\tcad\n")
+    # Found beside the folder or one above it.
+    assert manifest_categories(tmp_path) == manifest_categories(tmp_path / "train") == {"bunny": "smooth",
+                                                                                       "fandisk": "cad"}
+    assert manifest_categories(tmp_path / "train" / "none") == {}
+
+
+def test_example_seed_draws_new_examples_but_keeps_the_validation_draws(small):
+    base = tiny_train_config(seed=3)
+    drawn = lambda config, k: ExampleSource([small], config).build(k).features  # noqa: E731
+    # Unset, or equal to the seed, it changes nothing; another value gives other noise.
+    np.testing.assert_array_equal(drawn(base, 0), drawn(base.replace(example_seed=3), 0))
+    assert not np.allclose(drawn(base, 0), drawn(base.replace(example_seed=4), 0))
+    assert not np.allclose(drawn(base, 0), drawn(base, 1))
+    # Validation examples depend on ``seed`` alone, so a later stage's validations compare.
+    for a, b in zip(validation_examples([small], base), validation_examples([small], base.replace(example_seed=4))):
+        np.testing.assert_array_equal(a.features, b.features)
+
+
+def test_another_noise_kind_draws_fresh_noise_of_that_kind_even_where_a_real_file_exists(small):
+    sphere = trimesh.creation.icosphere(2)
+    real = trimesh.Trimesh(sphere.vertices * 1.01, sphere.faces, process=False)
+    m = training_mesh("ico", sphere, {"n2": real})
+    config = tiny_train_config(levels=("n2",), real_noisy_fraction=1.0)
+    assert ExampleSource([m], config).build(0).source == "real"
+    assert ExampleSource([m], config.replace(noise_kind="smooth")).build(0).source == "fresh"
+    assert ExampleSource([m], config.replace(real_noisy_fraction=0.0)).build(0).source == "fresh"
+
+
+def test_large_meshes_give_patches_and_are_drawn_by_size(ico, small):
+    config = tiny_train_config(patch_faces=320)
+    source = ExampleSource([ico, small], config)
+    np.testing.assert_allclose(source.probabilities, [0.8, 0.2])  # 1280 / 320 patches against one
+    built = [source.build(k) for k in range(4)]
+    assert all(e.n_faces == 320 for e in built)
+    assert {e.name for e in built} <= {"ico", "small"}
+    with pytest.raises(ValueError, match="at least one mesh"):
+        ExampleSource([], config)
+
+
+def test_the_pool_at_a_step_follows_from_the_step_alone(small):
+    # What makes a resumed run exact: a pool advanced to step s holds what a pool built at s holds.
+    config = tiny_train_config(pool_size=2, refresh_every=1)
+    source = ExampleSource([small], config)
+    pool = ExamplePool(source, config)
+    for step in range(4):
+        pool.advance(step)
+    fresh = ExamplePool(source, config, step=3)
+    for a, b in zip(pool.slots, fresh.slots):
+        np.testing.assert_array_equal(a.features, b.features)
+    first = ExamplePool(source, config)
+    assert not all(np.array_equal(a.features, b.features) for a, b in zip(first.slots, pool.slots))
