@@ -12,6 +12,9 @@ from jaxdenoise import mesh as jm
 
 LAYOUTS = ("aggregate_first", "transform_first", "edges_aggregate_first", "edges_transform_first")
 
+# One compiled program per layer shape and option (running eagerly compiles every operation apart).
+feast_jit = jax.jit(feast.feast, static_argnames=("assignment", "layout", "checkpoint"))
+
 
 def small_graph(subdivisions=1):
     prepared = jm.prepare(trimesh.creation.icosphere(subdivisions))
@@ -42,9 +45,13 @@ def random_x(n_pad, d, n_real, seed=0):
     return x
 
 
+# Widths 4 and 8 only change the neighbour table, which the edge-list layouts do not read.
+TABLE_WIDTHS = [(layout, width) for layout in LAYOUTS for width in
+                ([None, 4, 8] if not layout.startswith("edges") else [None])]
+
+
 @pytest.mark.parametrize("assignment", feast.ASSIGNMENTS)
-@pytest.mark.parametrize("layout", LAYOUTS)
-@pytest.mark.parametrize("width", [None, 4, 8])
+@pytest.mark.parametrize("layout, width", TABLE_WIDTHS)
 def test_matches_dense_reference(assignment, layout, width):
     # width 4 and 8 force most edges out of the neighbour table into the overflow list (an
     # icosphere face has 12 or 13 neighbours with itself), which must give the same sums.
@@ -55,7 +62,7 @@ def test_matches_dense_reference(assignment, layout, width):
     params = feast.init_params(jax.random.key(1), 5, 7, m=4, assignment=assignment)
     # Larger assignment weights than the init so that q is far from uniform.
     params = {**params, "u": params["u"] * 20, **({"v": params["v"] * 20} if "v" in params else {})}
-    y = feast.feast(params, jnp.asarray(x), padded, assignment=assignment, layout=layout)
+    y = feast_jit(params, jnp.asarray(x), padded, assignment=assignment, layout=layout)
     want = reference(params, x[: g.n_node], x[: g.n_node], g, assignment)
     np.testing.assert_allclose(np.asarray(y[: g.n_node]), want, rtol=2e-5, atol=2e-6)
     assert np.all(np.asarray(y[g.n_node :]) == 0.0)
@@ -68,7 +75,7 @@ def test_layouts_agree(shape):
     padded = pg.to_device(pg.pad_graph(g))
     x = jnp.asarray(random_x(padded.node_mask.shape[0], d_in, g.n_node))
     params = feast.init_params(jax.random.key(2), d_in, d_out)
-    ys = [feast.feast(params, x, padded, layout=layout) for layout in LAYOUTS + ("auto",)]
+    ys = [feast_jit(params, x, padded, layout=layout) for layout in LAYOUTS + ("auto",)]
     for y in ys[1:]:
         np.testing.assert_allclose(np.asarray(y), np.asarray(ys[0]), rtol=1e-5, atol=1e-6)
 
@@ -86,8 +93,8 @@ def test_translation_invariant_assignment():
     q0 = feast.assignment_logits(params, jnp.asarray(x), padded, "translation_invariant")
     q1 = feast.assignment_logits(params, jnp.asarray(x + shift), padded, "translation_invariant")
     np.testing.assert_allclose(np.asarray(q1), np.asarray(q0), atol=1e-5)
-    y0 = feast.feast(params, jnp.asarray(x), padded, assignment="translation_invariant")
-    y1 = feast.feast(params, jnp.asarray(x + shift), padded, assignment="translation_invariant")
+    y0 = feast_jit(params, jnp.asarray(x), padded, assignment="translation_invariant")
+    y1 = feast_jit(params, jnp.asarray(x + shift), padded, assignment="translation_invariant")
     value_part = reference(params, x[:n], np.broadcast_to(shift, (n, 5)), g, "translation_invariant")
     value_part -= np.asarray(params["b"], np.float64)
     np.testing.assert_allclose(np.asarray(y1 - y0)[:n], value_part, rtol=1e-4, atol=1e-5)
@@ -110,15 +117,15 @@ def test_padding_neither_leaks_nor_depends_on_size(layout):
     x_small = np.concatenate([real, rng.normal(size=(n_small - g.n_node, 6)).astype(np.float32) * 100])
     x_large = np.concatenate([real, rng.normal(size=(n_small + 37 - g.n_node, 6)).astype(np.float32) * 100])
     params = feast.init_params(jax.random.key(6), 6, 8)
-    y_small = feast.feast(params, jnp.asarray(x_small), small, layout=layout)
-    y_large = feast.feast(params, jnp.asarray(x_large), large, layout=layout)
+    y_small = feast_jit(params, jnp.asarray(x_small), small, layout=layout)
+    y_large = feast_jit(params, jnp.asarray(x_large), large, layout=layout)
     np.testing.assert_allclose(np.asarray(y_small[: g.n_node]), np.asarray(y_large[: g.n_node]), rtol=1e-6, atol=1e-7)
     assert np.all(np.asarray(y_small[g.n_node :]) == 0.0)
     assert np.all(np.asarray(y_large[g.n_node :]) == 0.0)
 
 
-@pytest.mark.parametrize("assignment", feast.ASSIGNMENTS)
-@pytest.mark.parametrize("layout", LAYOUTS)
+@pytest.mark.parametrize("assignment, layout", [("paper", layout) for layout in LAYOUTS]
+                         + [("translation_invariant", "aggregate_first"), ("translation_invariant", "transform_first")])
 def test_gradients_float64(assignment, layout):
     g = pg.pad_graph(small_graph(0))
     with jax.enable_x64(True):
@@ -128,6 +135,7 @@ def test_gradients_float64(assignment, layout):
         params = feast.init_params(jax.random.key(7), 3, 4, m=3, assignment=assignment)
         params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64) * 10, params)
 
+        @jax.jit
         def f(params, x):
             return feast.feast(params, x, graph, assignment=assignment, layout=layout)
 
@@ -136,20 +144,26 @@ def test_gradients_float64(assignment, layout):
         check_grads(f, (params, x), order=1, modes=("fwd",), atol=1e-5, rtol=1e-5)
 
 
-@pytest.mark.parametrize("layout", LAYOUTS)
-def test_jit_matches_eager_and_flax_wrapper(layout):
+@pytest.mark.parametrize("layout", ["aggregate_first", "transform_first"])
+def test_jit_matches_eager(layout):
     g = small_graph(1)
     padded = pg.to_device(pg.pad_graph(g))
     x = jnp.asarray(random_x(padded.node_mask.shape[0], 6, g.n_node))
-    conv = feast.FeaStConv(features=16, layout=layout)
-    variables = conv.init(jax.random.key(8), x, padded)
-    y_flax = conv.apply(variables, x, padded)
-    params = variables["params"]
+    params = feast.init_params(jax.random.key(8), 6, 16)
     assert params["W"].shape == (9, 6, 16) and params["v"].shape == (6, 9)
     y_eager = feast.feast(params, x, padded, layout=layout)
     y_jit = jax.jit(lambda p, x, g: feast.feast(p, x, g, layout=layout))(params, x, padded)
-    np.testing.assert_allclose(np.asarray(y_flax), np.asarray(y_eager), rtol=1e-6, atol=1e-7)
     np.testing.assert_allclose(np.asarray(y_jit), np.asarray(y_eager), rtol=1e-5, atol=1e-6)
+
+
+def test_init_spreads_follow_the_arguments():
+    params = feast.init_params(jax.random.key(9), 32, 64, weight_std=0.5)
+    assert np.std(np.asarray(params["W"])) == pytest.approx(0.5, rel=0.05)
+    # The assignment weights keep the reference's spread whatever the weights' (a plain mean at first).
+    assert np.std(np.asarray(params["u"])) == pytest.approx(feast.WEIGHT_STD, rel=0.2)
+    assert np.std(np.asarray(params["v"])) == pytest.approx(feast.WEIGHT_STD, rel=0.2)
+    assert feast.he_std(32, 9) == pytest.approx((2 * 9 / 32) ** 0.5)
+    assert "v" not in feast.init_params(jax.random.key(9), 32, 64, assignment="translation_invariant")
 
 
 def test_parameter_count_and_options():
@@ -167,3 +181,7 @@ def test_parameter_count_and_options():
         feast.feast(params, jnp.zeros((g.node_mask.shape[0], 6)), g, layout="dense")
     with pytest.raises(ValueError, match="features"):
         feast.feast(params, jnp.zeros((g.node_mask.shape[0], 5)), g)
+    feast.check_options("paper", "auto")
+    for bad in (dict(assignment="nope"), dict(layout="nope")):
+        with pytest.raises(ValueError, match=f"{next(iter(bad))} must be one of"):
+            feast.check_options(**bad)

@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxdenoise import frame, train, unet
+from jaxdenoise import features, frame, graph, unet
+from tests.helpers import TINY, apply_jit
 
-TINY = unet.UNetConfig(m=4, widths=(8, 16, 16), head_width=32)
+
+def _random_rotation(seed) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.random(random_state=seed).as_matrix()
 
 
 def _skewed_cloud(n=400, seed=0):
@@ -33,32 +38,43 @@ def test_axes_follow_a_rotation_and_ignore_translation_and_masked_rows():
     mask = np.ones(len(points) + 7, bool)
     mask[-7:] = False
     padded = np.concatenate([points, np.full((7, 3), 1e3)])  # padding rows must not count
-    rotation = train.random_rotation(np.random.default_rng(4))
+    rotation = _random_rotation(4)
     axes = np.asarray(frame.principal_axes(jnp.asarray(padded), jnp.asarray(mask)))
     moved = padded @ rotation.T + np.array([5.0, -2.0, 0.5])
     axes_moved = np.asarray(frame.principal_axes(jnp.asarray(moved), jnp.asarray(mask)))
     np.testing.assert_allclose(axes_moved, axes @ rotation.T, atol=1e-4)
 
 
-def _example():
+def _inputs():
     mesh = trimesh.creation.icosphere(3)
     vertices = np.asarray(mesh.vertices) * np.array([1.6, 1.0, 0.7])  # an ellipsoid: distinct axes
     vertices = vertices + 0.1 * vertices[:, :1] ** 2  # and skewed along x
     rng = np.random.default_rng(2)
     noisy = vertices + 0.01 * rng.normal(size=vertices.shape)
-    return train.make_example(noisy, vertices, np.asarray(mesh.faces))
+    inputs = features.network_inputs(noisy, np.asarray(mesh.faces))
+    return jnp.asarray(inputs.features), graph.to_device(inputs.hierarchy), len(mesh.faces)
+
+
+def test_to_frame_turns_normals_and_barycentres_and_from_frame_turns_back():
+    rng = np.random.default_rng(0)
+    data = rng.normal(size=(5, 8)).astype(np.float32)
+    axes = _random_rotation(3).astype(np.float32)
+    moved = np.asarray(frame.to_frame(jnp.asarray(data), jnp.asarray(axes)))
+    np.testing.assert_allclose(moved[:, :3], data[:, :3] @ axes.T, atol=1e-5)
+    np.testing.assert_allclose(moved[:, 3:6], data[:, 3:6] @ axes.T, atol=1e-5)
+    np.testing.assert_array_equal(moved[:, 6:], data[:, 6:])  # further columns pass through
+    np.testing.assert_allclose(np.asarray(frame.from_frame(jnp.asarray(moved[:, :3]), jnp.asarray(axes))),
+                               data[:, :3], atol=1e-5)
 
 
 def test_network_in_the_frame_is_rotation_equivariant_and_without_it_is_not():
-    example = _example()
-    features = jnp.asarray(example.features)
-    rotation = jnp.asarray(train.random_rotation(np.random.default_rng(7)).astype(np.float32))
-    n = example.n_faces
+    features_, hierarchy, n = _inputs()
+    rotation = jnp.asarray(_random_rotation(7), jnp.float32)
     for kind, equivariant in (("principal_axes", True), ("none", False)):
         config = TINY.replace(frame=kind)
         params = unet.init_params(jax.random.key(0), config)
-        turned = unet.apply(params, train.rotate_features(features, rotation), example.hierarchy, config)
-        expected = unet.apply(params, features, example.hierarchy, config) @ rotation.T
+        turned = apply_jit(params, frame.to_frame(features_, rotation), hierarchy, config)
+        expected = apply_jit(params, features_, hierarchy, config) @ rotation.T
         gap = float(jnp.abs(turned[:n] - expected[:n]).max())
         assert (gap < 1e-4) == equivariant, (kind, gap)
 
@@ -70,8 +86,11 @@ def test_unknown_frame_is_refused():
 
 def test_sign_flip_of_a_random_rotation_is_uniform_over_the_four_sign_choices():
     rng = np.random.default_rng(0)
-    picks = [tuple(np.diag(np.asarray(frame.sign_flip_of(jnp.asarray(train.random_rotation(rng), jnp.float32))))
-                   .astype(int)) for _ in range(2000)]
+    from scipy.spatial.transform import Rotation
+
+    rotations = Rotation.random(2000, random_state=rng).as_matrix()
+    flip = jax.jit(jax.vmap(frame.sign_flip_of))
+    picks = [tuple(np.diag(f).astype(int)) for f in np.asarray(flip(jnp.asarray(rotations, jnp.float32)))]
     counts = {choice: picks.count(choice) for choice in set(picks)}
     assert set(counts) == {(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)}
     assert all(abs(c / 2000 - 0.25) < 0.04 for c in counts.values()), counts
@@ -80,32 +99,16 @@ def test_sign_flip_of_a_random_rotation_is_uniform_over_the_four_sign_choices():
         np.testing.assert_array_equal(frame.sign_flip_of(jnp.diag(jnp.array(diagonal))), frame.AXIS_SIGNS[index])
 
 
-def test_training_with_sign_flips_sees_the_frame_in_the_sign_choice_its_rotation_draws():
-    # A network in the principal-axis frame gives the same loss for any rotation of the example;
-    # with sign flips, two rotations whose diagonals differ in sign give different frames, so
-    # (for an untrained network) different losses, and the same flip gives the same loss.
-    example = _example()
-    config = TINY.replace(frame="principal_axes")
-    params = unet.init_params(jax.random.key(1), config)
-    rows = jnp.arange(200, dtype=jnp.int32)
-    args = (jnp.asarray(example.features), example.hierarchy)
-    tail = (rows, jnp.asarray(example.targets[:200]), jnp.ones(200, jnp.float32), config)
-    rotation = jnp.asarray(train.random_rotation(np.random.default_rng(3)), jnp.float32)
-    flipped = jnp.asarray(np.diag([-1.0, -1.0, 1.0]), jnp.float32) @ rotation  # other signs of R00, R11
-    plain = [float(train.loss_fn(params, *args, r, *tail)) for r in (rotation, flipped)]
-    assert plain[0] == pytest.approx(plain[1], abs=1e-3)
-    with_flips = [float(train.loss_fn(params, *args, r, *tail, sign_flips=True)) for r in (rotation, flipped)]
-    assert abs(with_flips[0] - with_flips[1]) > 1e-2
-    same_flip = jnp.asarray(train.random_rotation(np.random.default_rng(11)), jnp.float32)
-    same_flip = jnp.asarray(np.diag(np.sign(np.diag(np.asarray(same_flip))) * np.sign(np.diag(np.asarray(rotation)))),
-                            jnp.float32) @ same_flip  # row signs set so its diagonal signs match rotation's
-    assert float(train.loss_fn(params, *args, same_flip, *tail, sign_flips=True)) == pytest.approx(with_flips[0], abs=1e-3)
-
-
-def test_sign_flips_need_the_principal_axis_frame_and_the_angle_loss():
-    with pytest.raises(ValueError, match="needs network.frame='principal_axes'"):
-        train.TrainConfig(network=TINY, frame_sign_flips=True)
-    with pytest.raises(ValueError, match="angle loss only"):
-        train.TrainConfig(network=TINY.replace(frame="principal_axes"), frame_sign_flips=True, loss="chamfer")
-    with pytest.raises(ValueError, match="frame_sign_flips must be True or False"):
-        train.TrainConfig(network=TINY.replace(frame="principal_axes"), frame_sign_flips="yes")
+def test_the_sign_choices_are_the_four_right_handed_flips_of_the_axes_and_a_group():
+    signs = frame.AXIS_SIGNS
+    assert signs.shape == (4, 3, 3) and signs.dtype == np.float32
+    np.testing.assert_array_equal(signs[0], np.eye(3))
+    diagonals = {tuple(np.diag(r).astype(int)) for r in signs}
+    assert diagonals == {(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)}
+    for r in signs:
+        assert np.count_nonzero(r - np.diag(np.diag(r))) == 0 and np.linalg.det(r) == pytest.approx(1.0)
+    # A group: the product of any two is in the set, so flipping the frame's signs only
+    # reorders the set, which is why an average over it does not depend on the signs the frame chose.
+    for a in signs:
+        for b in signs:
+            assert tuple(np.diag(a @ b).astype(int)) in diagonals

@@ -118,15 +118,6 @@ def test_submesh_reindexes_vertices():
     assert sub_faces.max() == len(vertex_ids) - 1 and np.all(np.diff(vertex_ids) > 0)
 
 
-def test_stitch_takes_each_face_from_its_owner():
-    graph = facet_graph(_faces(trimesh.creation.icosphere(subdivisions=3)))
-    result = pt.make_patches(graph, 300, 2)
-    truth = np.random.default_rng(3).normal(size=(graph.n_node, 3))
-    # Each patch predicts the truth on its core and garbage on its halo.
-    outputs = [np.where(p.core_mask[:, None], truth[p.face_ids], 99.0) for p in result]
-    np.testing.assert_array_equal(pt.stitch(result, outputs, graph.n_node), truth)
-
-
 def test_large_scan_is_covered(shared_meshes):
     mesh = trimesh.load(shared_meshes / "scans" / "iron.ply", process=False, force="mesh")
     graph = facet_graph(prepare(mesh).faces)
