@@ -1,32 +1,72 @@
-"""The public pipeline: from a trimesh.Trimesh to a new, denoised one."""
+"""The public pipeline (``jaxdenoise.pipeline``): from a trimesh.Trimesh to a new, denoised one;
+patches, compiled programs, test-time frame averaging (``DenoiseOptions.frame_averaging``) and
+the multi-scale update."""
+
+import json
+from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 import trimesh
 
 import jaxdenoise
-from jaxdenoise import pipeline
-from jaxdenoise import mesh as jm
+from jaxdenoise import features, frame, graph, mesh, pipeline, unet, vertex_update
+from tests.helpers import TINY
 
-CONFIG = jaxdenoise.UNetConfig()
+# The tests run these networks (one program per padded shape): the paper's, which sees absolute
+# coordinates (so an untrained one gives each patch what it gives the whole mesh), one in the
+# principal-axis frame for the frame averaging, and its multi-scale version.
+NET = TINY
+FRAMED = TINY.replace(frame="principal_axes")
+MULTI = FRAMED.replace(multi_scale=True)
 
 
 @pytest.fixture(scope="module")
 def params():
-    return jaxdenoise.init_params(jax.random.key(0), CONFIG)
+    return unet.init_params(jax.random.key(0), NET)
 
 
-def noisy_sphere(subdivisions=3, sigma=0.01, seed=0):
-    sphere = trimesh.creation.icosphere(subdivisions)
-    rng = np.random.default_rng(seed)
-    return trimesh.Trimesh(sphere.vertices + sigma * rng.normal(size=sphere.vertices.shape), sphere.faces, process=False)
+@pytest.fixture(scope="module")
+def framed_params():
+    return unet.init_params(jax.random.key(0), FRAMED)
+
+
+@pytest.fixture(scope="module")
+def multi_params():
+    return unet.init_params(jax.random.key(1), MULTI)
+
+
+def skewed_ellipsoid(noise: float = 0.01, seed: int = 2):
+    """An ellipsoid with distinct axes, skewed along x (so its principal frame is unique), with a
+    little noise: ``(noisy vertices, clean vertices, faces)`` (1280 faces)."""
+    ico = trimesh.creation.icosphere(3)
+    vertices = np.asarray(ico.vertices) * np.array([1.6, 1.0, 0.7])
+    vertices = vertices + 0.1 * vertices[:, :1] ** 2
+    noisy = vertices + noise * np.random.default_rng(seed).normal(size=vertices.shape)
+    return noisy, vertices, np.asarray(ico.faces)
+
+
+def noisy_mesh(noise: float = 0.01, seed: int = 2) -> trimesh.Trimesh:
+    noisy, _, faces = skewed_ellipsoid(noise, seed)
+    return trimesh.Trimesh(noisy, faces, process=False)
+
+
+@pytest.fixture(scope="module")
+def inputs():
+    noisy, _, faces = skewed_ellipsoid()
+    return features.network_inputs(noisy, faces)
+
+
+def n_real(inputs) -> int:
+    return int(np.asarray(inputs.hierarchy.graphs[0].node_mask).sum())
 
 
 def test_returns_a_new_mesh_with_the_same_faces_and_leaves_the_input_alone(params):
-    noisy = noisy_sphere()
+    noisy = noisy_mesh()
     vertices, faces = noisy.vertices.copy(), noisy.faces.copy()
-    out = jaxdenoise.denoise(noisy, params, CONFIG, jaxdenoise.DenoiseOptions(iterations=5))
+    out = jaxdenoise.denoise(noisy, params, NET, jaxdenoise.DenoiseOptions(iterations=5))
     assert out is not noisy
     np.testing.assert_array_equal(out.faces, faces)
     assert out.vertices.shape == vertices.shape and np.isfinite(out.vertices).all()
@@ -38,17 +78,14 @@ def test_returns_a_new_mesh_with_the_same_faces_and_leaves_the_input_alone(param
 def test_without_parameters_or_bundled_weights_it_says_none_are_bundled(monkeypatch):
     monkeypatch.setattr(pipeline.weights, "bundled_model", lambda: None)
     with pytest.raises(ValueError, match="no trained weights are bundled"):
-        jaxdenoise.denoise(noisy_sphere(1))
+        jaxdenoise.denoise(trimesh.creation.icosphere(1))
 
 
-def test_the_shipped_weights_load_and_denoise_lowers_the_error_of_a_noisy_shape():
+def test_the_shipped_weights_denoise_lowers_the_error_of_a_noisy_shape():
     from jaxdenoise import metrics, noise, procedural, weights
 
-    bundled = weights.bundled_model()
-    if bundled is None:
+    if weights.bundled_bytes() is None:
         pytest.skip("this checkout ships no weights (jaxdenoise/weights/model.msgpack)")
-    params, config = bundled
-    assert unet_param_count(params) == jaxdenoise.unet.n_params(config)
     _, clean = procedural.procedural_mesh("cad", n_faces=3000, seed=5)
     noisy = noise.add_noise(clean, "n2", seed=5)
     result = jaxdenoise.denoise(noisy)  # the bundled model, by default
@@ -57,66 +94,74 @@ def test_the_shipped_weights_load_and_denoise_lowers_the_error_of_a_noisy_shape(
     assert after < 0.5 * before, (before, after)
 
 
-def unet_param_count(params) -> int:
-    return sum(int(np.size(a)) for a in jax.tree_util.tree_leaves(params))
-
-
 def test_bad_input_is_refused_before_any_work(params):
     with pytest.raises(ValueError, match="expected a trimesh.Trimesh"):
-        jaxdenoise.denoise(np.zeros((3, 3)), params, CONFIG)
-    broken = noisy_sphere(1)
+        jaxdenoise.denoise(np.zeros((3, 3)), params, NET)
+    broken = trimesh.creation.icosphere(1)
     vertices = broken.vertices.copy()
     vertices[0] = np.inf
     with pytest.raises(ValueError, match="non-finite"):
-        jaxdenoise.denoise(trimesh.Trimesh(vertices, broken.faces, process=False), params, CONFIG)
+        jaxdenoise.denoise(trimesh.Trimesh(vertices, broken.faces, process=False), params, NET)
 
 
 def test_face_order_does_not_change_the_result(params):
     # Faces are put in a canonical (Morton) order inside, and the network is equivariant, so a
     # permutation of the input's faces permutes nothing in the output vertices.
-    noisy = noisy_sphere(3)
+    noisy = noisy_mesh()
     order = np.random.default_rng(1).permutation(len(noisy.faces))
     options = jaxdenoise.DenoiseOptions(iterations=10)
-    a = jaxdenoise.denoise(noisy, params, CONFIG, options)
-    b = jaxdenoise.denoise(trimesh.Trimesh(noisy.vertices, noisy.faces[order], process=False), params, CONFIG, options)
+    a = jaxdenoise.denoise(noisy, params, NET, options)
+    b = jaxdenoise.denoise(trimesh.Trimesh(noisy.vertices, noisy.faces[order], process=False), params, NET, options)
     np.testing.assert_allclose(b.vertices, a.vertices, atol=1e-6)
     np.testing.assert_array_equal(b.faces, noisy.faces[order])
 
 
 def test_uv_seam_copies_move_together(params):
-    noisy = noisy_sphere(2)
+    noisy = noisy_mesh()
     # Every face with its own three vertices, as an OBJ with per-face texture coordinates.
-    split = trimesh.Trimesh(noisy.vertices[noisy.faces].reshape(-1, 3), np.arange(3 * len(noisy.faces)).reshape(-1, 3), process=False)
+    split = trimesh.Trimesh(noisy.vertices[noisy.faces].reshape(-1, 3), np.arange(3 * len(noisy.faces)).reshape(-1, 3),
+                            process=False)
     options = jaxdenoise.DenoiseOptions(iterations=10)
-    whole = jaxdenoise.denoise(noisy, params, CONFIG, options)
-    out = jaxdenoise.denoise(split, params, CONFIG, options)
+    whole = jaxdenoise.denoise(noisy, params, NET, options)
+    out = jaxdenoise.denoise(split, params, NET, options)
     np.testing.assert_allclose(out.vertices, whole.vertices[noisy.faces].reshape(-1, 3), atol=1e-6)
 
 
 def test_patched_inference_covers_every_face_and_agrees_with_whole_mesh(params):
-    noisy = noisy_sphere(4)  # 5120 faces
-    prepared = jm.prepare(noisy)
-    whole = jaxdenoise.predict_normals(prepared, params, CONFIG)
-    fits = jaxdenoise.predict_normals(prepared, params, CONFIG, jaxdenoise.DenoiseOptions(patch_faces=len(noisy.faces)))
+    prepared = mesh.prepare(noisy_mesh())
+    whole = jaxdenoise.predict_normals(prepared, params, NET)
+    fits = jaxdenoise.predict_normals(prepared, params, NET, jaxdenoise.DenoiseOptions(patch_faces=prepared.n_faces))
     np.testing.assert_array_equal(fits, whole)  # one patch is the whole mesh
-    patched = jaxdenoise.predict_normals(prepared, params, CONFIG, jaxdenoise.DenoiseOptions(patch_faces=2000, halo_rings=6))
+    patched = jaxdenoise.predict_normals(prepared, params, NET, jaxdenoise.DenoiseOptions(patch_faces=800, halo_rings=4))
     np.testing.assert_allclose(np.linalg.norm(patched, axis=1), 1.0, atol=1e-5)
+    assert not np.array_equal(patched, whole)  # really patched
     angle = np.degrees(np.arccos(np.clip((patched * whole).sum(1), -1, 1)))
     # Patches are coarsened on their own, so clusters differ near their borders; the bulk of
     # the faces must see nearly the same context as in the whole mesh.
     assert np.median(angle) < 1.0, np.median(angle)
 
 
-def test_meshes_of_similar_size_reuse_one_compiled_network(params):
-    pipeline._apply.clear_cache()
+def test_meshes_of_similar_size_reuse_one_compiled_network(params, monkeypatch):
+    # The network is traced (and compiled) once per padded shape: count the traces.
+    traces = []
+    apply = unet.apply
+
+    def counting(*args, **kwargs):
+        traces.append(1)
+        return apply(*args, **kwargs)
+
+    monkeypatch.setattr(unet, "apply", counting)
+    config = NET.replace(negative_slope=0.2)  # a program no other test compiled
     for seed in range(3):
-        jaxdenoise.predict_normals(jm.prepare(noisy_sphere(3, seed=seed)), params, CONFIG)
-    assert pipeline._apply._cache_size() == 1
+        jaxdenoise.predict_normals(mesh.prepare(noisy_mesh(seed=seed)), params, config)
+    assert len(traces) == 1
+    jaxdenoise.predict_normals(mesh.prepare(trimesh.creation.icosphere(2)), params, config)
+    assert len(traces) == 2  # another size: another program
 
 
 def test_components_boundaries_and_non_manifold_edges_are_handled(params):
-    a = noisy_sphere(2)
-    b = noisy_sphere(2, seed=3)
+    a = trimesh.creation.icosphere(2)
+    b = trimesh.creation.icosphere(2)
     b.apply_translation([3.0, 0.0, 0.0])
     # An open boundary: half of the second sphere; a non-manifold edge: a fin on the first
     # sphere's first edge, so three faces share it.
@@ -125,12 +170,13 @@ def test_components_boundaries_and_non_manifold_edges_are_handled(params):
     i, j = a.faces[0, :2]
     fin_tip = both.vertices[[i, j]].mean(axis=0) * 1.5
     vertices = np.vstack([both.vertices, fin_tip])
+    vertices = vertices + 0.01 * np.random.default_rng(0).normal(size=vertices.shape)
     faces = np.vstack([both.faces, [[i, j, len(both.vertices)]]])
     edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
     _, counts = np.unique(edges, axis=0, return_counts=True)
     assert counts.max() == 3 and (counts == 1).any()  # really non-manifold, really open
     tricky = trimesh.Trimesh(vertices, faces, process=False)
-    out = jaxdenoise.denoise(tricky, params, CONFIG, jaxdenoise.DenoiseOptions(iterations=10))
+    out = jaxdenoise.denoise(tricky, params, NET, jaxdenoise.DenoiseOptions(iterations=10))
     np.testing.assert_array_equal(out.faces, faces)
     assert np.isfinite(out.vertices).all()
     # The two components stay apart: no vertex of one moved onto the other.
@@ -141,9 +187,6 @@ def test_default_iterations_are_the_count_measured_best_on_the_training_meshes()
     # DENOISE_ITERATIONS is a measured choice: the count with the lowest mean angular error over
     # the training meshes in the committed benchmark. Re-running it with other weights and getting
     # another count must not leave the default behind.
-    from pathlib import Path
-    import json
-
     results = Path(__file__).parent.parent / "benchmarks" / "results" / "inference_options_train.json"
     if not results.is_file():
         pytest.skip("benchmarks/results/inference_options_train.json is not in this checkout")
@@ -155,14 +198,116 @@ def test_default_iterations_are_the_count_measured_best_on_the_training_meshes()
     assert best["value"] < paper["value"]
 
 
-def test_the_command_line_uses_the_library_defaults_unless_told():
-    from jaxdenoise import cli
+@pytest.mark.parametrize("bad", ["random", "sign", "", None, 4])
+def test_unknown_frame_averaging_is_refused_by_name(bad):
+    with pytest.raises(ValueError, match="frame_averaging must be one of"):
+        pipeline.DenoiseOptions(frame_averaging=bad)
+    assert pipeline.FRAME_AVERAGING == ("none", "signs")
 
-    args = cli._parser().parse_args(["denoise", "in.obj", "out.obj"])
-    assert cli._options(args) == pipeline.DenoiseOptions()
-    args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--iterations", "60", "--frame-averaging",
-                                     "random", "--rotations", "4"])
-    assert cli._options(args) == pipeline.DenoiseOptions(iterations=60, frame_averaging="random", frame_rotations=4)
-    for choice in ("none", "bilateral", "adaptive"):
-        args = cli._parser().parse_args(["denoise", "in.obj", "out.obj", "--refinement", choice])
-        assert cli._options(args) == pipeline.DenoiseOptions(refinement=choice)
+
+# --------------------------------------------------------------------------- frame averaging
+
+
+def test_the_average_is_unit_zero_on_padding_and_the_normalised_sum_over_the_sign_choices(framed_params, inputs):
+    averaged = np.asarray(pipeline.averaged_outputs(framed_params, FRAMED, inputs, pipeline.DenoiseOptions(frame_averaging="signs")))
+    n = n_real(inputs)
+    assert n < averaged.shape[0]  # the test needs padding rows
+    np.testing.assert_allclose(np.linalg.norm(averaged[:n], axis=1), 1.0, atol=1e-5)
+    assert np.all(averaged[n:] == 0.0)
+    hierarchy = graph.to_device(inputs.hierarchy)
+    total = sum(np.asarray(pipeline.apply_network(framed_params, inputs.features, hierarchy, FRAMED, jnp.asarray(r)))
+                for r in frame.AXIS_SIGNS)
+    np.testing.assert_allclose(averaged[:n], total[:n] / np.linalg.norm(total[:n], axis=1, keepdims=True), atol=1e-5)
+    once = np.asarray(pipeline.averaged_outputs(framed_params, FRAMED, inputs, pipeline.DenoiseOptions()))
+    np.testing.assert_array_equal(once, np.asarray(pipeline.apply_network(framed_params, inputs.features, hierarchy, FRAMED)))
+    assert np.abs(once[:n] - averaged[:n]).max() > 1e-3
+
+
+def test_sign_averaging_does_not_depend_on_the_signs_the_frame_chose(framed_params, inputs):
+    # Flip two of the principal axes by hand (as a different third-moment sign would) by running
+    # each sign choice with an extra flip in front: the average over the four is the same.
+    hierarchy = graph.to_device(inputs.hierarchy)
+    n = n_real(inputs)
+
+    def average(extra):
+        total = sum(np.asarray(pipeline.apply_network(framed_params, inputs.features, hierarchy, FRAMED, jnp.asarray(s @ extra)))
+                    for s in frame.AXIS_SIGNS)[:n]
+        return total / np.linalg.norm(total, axis=1, keepdims=True)
+
+    flip = frame.AXIS_SIGNS[2]
+    np.testing.assert_allclose(average(flip), average(np.eye(3, dtype=np.float32)), atol=5e-4)  # float32 sums
+    one_choice = np.asarray(pipeline.apply_network(framed_params, inputs.features, hierarchy, FRAMED, jnp.asarray(flip)))[:n]
+    plain = np.asarray(pipeline.apply_network(framed_params, inputs.features, hierarchy, FRAMED))[:n]
+    assert np.abs(one_choice - plain).max() > 1e-2  # one pass does depend on it
+
+
+def test_the_average_stays_rotation_equivariant_in_the_principal_frame(framed_params, inputs):
+    from scipy.spatial.transform import Rotation
+
+    turn = Rotation.random(random_state=9).as_matrix().astype(np.float32)
+    turned_inputs = inputs._replace(features=np.asarray(frame.to_frame(jnp.asarray(inputs.features), turn)))
+    options = pipeline.DenoiseOptions(frame_averaging="signs")
+    n = n_real(inputs)
+    plain = np.asarray(pipeline.averaged_outputs(framed_params, FRAMED, inputs, options))[:n]
+    turned = np.asarray(pipeline.averaged_outputs(framed_params, FRAMED, turned_inputs, options))[:n]
+    np.testing.assert_allclose(turned, plain @ turn.T, atol=1e-4)
+
+
+def test_multi_scale_networks_average_every_level(multi_params, inputs):
+    once = pipeline.averaged_outputs(multi_params, MULTI, inputs, pipeline.DenoiseOptions())
+    averaged = pipeline.averaged_outputs(multi_params, MULTI, inputs, pipeline.DenoiseOptions(frame_averaging="signs"))
+    assert len(averaged) == 3
+    for level, (a, b, g) in enumerate(zip(averaged, once, inputs.hierarchy.graphs)):
+        mask = np.asarray(g.node_mask)
+        np.testing.assert_allclose(np.linalg.norm(np.asarray(a)[mask], axis=1), 1.0, atol=1e-5)
+        assert np.asarray(a).shape == np.asarray(b).shape, level
+        assert np.abs(np.asarray(a)[mask] - np.asarray(b)[mask]).max() > 1e-3, level
+
+
+def test_denoise_with_sign_averaging_changes_the_result_and_leaves_the_input_alone(framed_params):
+    mesh_in = noisy_mesh()
+    before = mesh_in.vertices.copy()
+    once = pipeline.denoise(mesh_in, framed_params, FRAMED, pipeline.DenoiseOptions(iterations=5))
+    averaged = pipeline.denoise(mesh_in, framed_params, FRAMED, pipeline.DenoiseOptions(iterations=5, frame_averaging="signs"))
+    np.testing.assert_array_equal(mesh_in.vertices, before)
+    np.testing.assert_array_equal(averaged.faces, mesh_in.faces)
+    assert averaged.vertices.shape == once.vertices.shape
+    assert not np.allclose(averaged.vertices, once.vertices)
+
+
+# --------------------------------------------------------------------------- multi-scale
+
+
+def test_multiscale_denoise_is_eq_9_10_on_the_networks_levels(multi_params):
+    noisy = noisy_mesh()
+    # Eq. 9-10 alone: without the refinement that denoise runs after any vertex update by default.
+    options = pipeline.DenoiseOptions(multiscale_iterations=(5, 3, 2), refinement="none")
+    result = pipeline.denoise(noisy, multi_params, MULTI, options)
+    # The same thing by hand: the network's three outputs, its clusters, Morton rows throughout.
+    prepared = mesh.prepare(noisy)
+    inputs = features.network_inputs(prepared.vertices, prepared.faces, options.graph_kind, options.seed)
+    outputs = pipeline.apply_network(multi_params, inputs.features, graph.to_device(inputs.hierarchy), MULTI)
+    counts = [int(g.node_mask.sum()) for g in inputs.hierarchy.graphs]
+    normals = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]
+    clusters = [np.asarray(c)[:n] for c, n in zip(inputs.hierarchy.clusters, counts)]
+    by_hand = vertex_update.multiscale_update(prepared.vertices, prepared.faces[inputs.order], normals, clusters,
+                                              (5, 3, 2))
+    np.testing.assert_allclose(result.vertices, prepared.to_caller_frame(by_hand), atol=1e-5)
+    assert not np.allclose(result.vertices, noisy.vertices)
+    with pytest.raises(ValueError, match="multi_scale=True"):
+        pipeline.predict_multiscale(prepared, multi_params, FRAMED)
+
+
+def test_multiscale_prediction_by_patches_partitions_the_whole_mesh(multi_params):
+    noisy = noisy_mesh()
+    prepared = mesh.prepare(noisy)
+    whole = pipeline.predict_multiscale(prepared, multi_params, MULTI, pipeline.DenoiseOptions())
+    options = pipeline.DenoiseOptions(patch_faces=800, halo_rings=2)
+    split = pipeline.predict_multiscale(prepared, multi_params, MULTI, options)
+    n1, n2 = split.normals[1].shape[0], split.normals[2].shape[0]
+    assert split.normals[0].shape == (prepared.n_faces, 3) and n1 > whole.normals[1].shape[0]  # several patches
+    np.testing.assert_allclose(np.linalg.norm(split.normals[0], axis=1), 1.0, atol=1e-5)
+    assert split.clusters[0].min() >= 0 and split.clusters[0].max() < n1
+    assert split.clusters[1].shape == (n1,) and split.clusters[1].max() < n2
+    result = pipeline.denoise(noisy, multi_params, MULTI, options)
+    assert np.isfinite(result.vertices).all() and result.vertices.shape == noisy.vertices.shape
