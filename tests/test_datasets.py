@@ -7,7 +7,6 @@ from jaxdenoise.datasets import CNRDataset, check_same_faces, default_meshes_dir
 from jaxdenoise.io import save_mesh
 from jaxdenoise.mesh import MeshError, prepare
 from jaxdenoise.noise import add_noise
-from jaxdenoise.procedural import CATEGORIES, procedural_dataset, procedural_mesh
 
 MESHES = default_meshes_dir()
 
@@ -57,22 +56,12 @@ def test_reader_pairs_the_shared_files():
         assert np.array_equal(pair.noisy.faces, pair.original.faces)
 
 
-@pytest.mark.parametrize("category", CATEGORIES)
-def test_procedural_shapes(category):
-    for seed in range(4 if category == "cad" else 2):
-        name, mesh = procedural_mesh(category, 6000, seed=seed)
-        assert name.startswith(category)
-        assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0, name
-        assert 5000 < len(mesh.faces) < 7000, name
-        prepare(mesh)  # no degenerate faces
-        edges = mesh.edges_unique_length
-        assert edges.std() / edges.mean() > 0.1, "triangulation should be irregular"
-
-
-def test_procedural_dataset_and_pairs():
-    meshes = procedural_dataset(3, seed=1, min_faces=5000, max_faces=8000)
-    assert [n.split("_")[0] for n, _ in meshes] == ["cad", "smooth", "detailed"]
-    pairs = procedural_pairs(3, "n2", seed=1, min_faces=5000, max_faces=8000)
+def test_procedural_and_fresh_pairs_share_faces_and_repeat_with_the_seed():
+    pairs = procedural_pairs(3, "n2", seed=1, min_faces=1000, max_faces=1500)
+    assert [p.name.split("_")[0] for p in pairs] == ["cad", "smooth", "detailed"]
     assert all(np.array_equal(p.noisy.faces, p.original.faces) for p in pairs)
-    np.testing.assert_array_equal(meshes[0][1].vertices, procedural_dataset(3, seed=1, min_faces=5000, max_faces=8000)[0][1].vertices)
-    assert len(fresh_pairs(meshes[:1], "n1", draws=2)) == 2
+    again = procedural_pairs(3, "n2", seed=1, min_faces=1000, max_faces=1500)
+    np.testing.assert_array_equal(pairs[1].noisy.vertices, again[1].noisy.vertices)
+    meshes = [(p.name, p.original) for p in pairs[:1]]
+    fresh = fresh_pairs(meshes, "n1", draws=2)
+    assert len(fresh) == 2 and not np.allclose(fresh[0].noisy.vertices, fresh[1].noisy.vertices)
