@@ -87,3 +87,13 @@ def test_mean_edge_length_of_unit_square_pair():
     vertices = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]], dtype=float)
     faces = np.array([[0, 1, 2], [0, 2, 3]])
     assert mesh.mean_edge_length(vertices, faces) == pytest.approx((4 + np.sqrt(2)) / 5)
+
+
+def test_normal_angles_are_accurate_near_0_and_180_degrees_and_90_for_a_zero_normal():
+    a = np.array([[0, 0, 1], [0, 0, 1], [1, 0, 0], [0, 0, 1], [0, 0, 0]], dtype=float)
+    tiny = 1e-7  # radians: arccos of the rounded cosine would give 0
+    b = np.array([[0, 0, 1], [0, np.sin(tiny), np.cos(tiny)], [0, 1, 0], [0, 0, -1], [1, 0, 0]], dtype=float)
+    angles = mesh.normal_angles(a, b)
+    assert angles[0] == 0.0
+    np.testing.assert_allclose(angles[1], np.degrees(tiny), rtol=1e-6)
+    np.testing.assert_allclose(angles[2:], [90.0, 180.0, 90.0], atol=1e-12)
