@@ -1,12 +1,15 @@
-"""How a mesh is denoised: :class:`DenoiseOptions` and the constants it rests on.
+"""How a mesh is denoised (:class:`DenoiseOptions` and its constants), and which mesh files
+jaxdenoise reads and writes (:data:`MESH_FORMATS`, the checks of an output path).
 
-Kept apart from :mod:`jaxdenoise.pipeline` and free of JAX, so the command line can show its
-defaults and check its arguments without loading JAX.
+Kept apart from :mod:`jaxdenoise.pipeline` and free of JAX, numpy and trimesh, so the command
+line can show its defaults and check its arguments and output paths without loading them.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 # The paper's vertex-update iterations (section 6.3) and its multi-scale schedule from the
 # coarsest level to the finest (7.4).
@@ -62,3 +65,70 @@ class DenoiseOptions:
             raise ValueError(f"refinement must be one of {REFINEMENTS}, got {self.refinement!r}")
         if self.frame_averaging not in FRAME_AVERAGING:
             raise ValueError(f"frame_averaging must be one of {FRAME_AVERAGING}, got {self.frame_averaging!r}")
+
+
+# Mesh file formats, by extension, that jaxdenoise.io reads and writes (triangle meshes only).
+MESH_FORMATS = (".obj", ".off", ".ply", ".stl")
+
+
+def mesh_format(name, file_type: str | None = None) -> str:
+    """The format (``".ply"``) named by ``file_type`` (``"ply"``, ``".PLY"``), else by the
+    extension of ``name``; a ValueError that lists :data:`MESH_FORMATS` where neither names one."""
+    supported = ", ".join(MESH_FORMATS)
+    if file_type is not None:
+        chosen = "." + str(file_type).lower().lstrip(".")
+        if chosen not in MESH_FORMATS:
+            raise ValueError(f"unsupported mesh format {file_type!r}: jaxdenoise reads and writes {supported}")
+        return chosen
+    suffix = Path(name).suffix.lower()
+    if not suffix:
+        raise ValueError(f"{name}: no extension to tell the mesh format; name one of {supported}")
+    if suffix not in MESH_FORMATS:
+        raise ValueError(f"{name}: unsupported mesh format {suffix!r}: jaxdenoise reads and writes {supported}")
+    return suffix
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = Path(os.path.abspath(path))
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def check_output_folder(folder) -> Path:
+    """Refuses, before any work, a folder that is a file or that cannot be created or written
+    (a ValueError naming it); the folder itself is not created here."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{folder}: is a file, not a folder")
+    existing = _nearest_existing(folder)
+    if not existing.is_dir():
+        raise ValueError(f"{folder}: cannot be created, {existing} is a file")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"{folder}: cannot be written, {existing} is not writable")
+    return folder
+
+
+def check_output_path(path, file_type: str | None = None, input_path=None, force: bool = False) -> str:
+    """The format of an output mesh file, after refusing (a ValueError, before any work) an
+    unsupported format, a path that is a folder, a folder that is missing or not writable, and
+    the input file itself unless ``force``."""
+    path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{path}: is a folder; name a file in it, such as {path / 'denoised.ply'}")
+    chosen = mesh_format(path, file_type)
+    folder = path.parent
+    if not folder.is_dir():
+        what = "is a file" if folder.exists() else "does not exist"
+        raise ValueError(f"{path}: cannot be written, the folder {folder} {what}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise ValueError(f"{path}: cannot be written, the folder {folder} is not writable")
+    if input_path is not None and not force and _same_file(path, Path(input_path)):
+        raise ValueError(f"{path}: is the input file; pass force=True (--force) to overwrite it")
+    return chosen
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    if a.exists() and b.exists():
+        return os.path.samefile(a, b)
+    return os.path.abspath(a) == os.path.abspath(b)
