@@ -1,36 +1,105 @@
-"""The command line: ``jaxdenoise denoise IN OUT`` and ``jaxdenoise demo`` (also ``python -m jaxdenoise``).
+"""The command line: ``jaxdenoise denoise``, ``demo`` and ``info`` (also ``python -m jaxdenoise``).
 
-Exit status 0 on success, 2 on bad input (a one-line error on stderr, no traceback).
+Every argument and output path is checked before numpy, trimesh or JAX is imported, so help,
+``--version`` and refusals answer at once. Exit status: 0 on success, 1 when some files of a
+batch failed, 2 on an error (one line ``jaxdenoise COMMAND: error: ...`` on stderr, never a
+traceback), 130 on Ctrl-C.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+
+from jaxdenoise import __version__
+from jaxdenoise.options import MESH_FORMATS, check_output_folder, check_output_path, mesh_format
 
 DESCRIPTION = """\
 Remove noise from triangle meshes while keeping their sharp features, with the facet graph
 network of Armando, Franco and Boyer (a learned normal filter, then Sun et al.'s vertex update).
 
 examples:
-  jaxdenoise denoise noisy.obj clean.ply            any format trimesh reads and writes
-  jaxdenoise denoise scan.ply out.ply --weights my_model.msgpack --iterations 30
+  jaxdenoise denoise noisy.obj clean.ply            OBJ, OFF, PLY or STL in and out
+  jaxdenoise denoise scans/ denoised/ --recursive   every mesh in a folder, names kept
+  jaxdenoise denoise a.obj b.ply -o out/ --format ply
+  cat noisy.obj | jaxdenoise denoise - - --format obj > clean.obj
   jaxdenoise denoise noisy.obj paper.ply --iterations 60 --refinement none     the paper's pipeline
   jaxdenoise demo                                    make a noisy shape, denoise it, report
+  jaxdenoise info                                    versions, devices, the bundled model
 """
+
+DENOISE_DESCRIPTION = """\
+Denoise mesh files: IN OUT (one file; '-' is standard input or output, with --format),
+INDIR OUTDIR (every mesh in a folder), or IN... -o OUTDIR. Files are read as they are: vertices
+and faces keep their order and number (duplicates and unused vertices included), polygons are
+split into triangles (fans around their first corner). The output has the input's faces in the
+input's order; coordinates are written exactly in OBJ, OFF and PLY (STL holds float32).
+"""
+
+# Ranges of the options; a value outside is refused before any work, with the range.
+MAX_ITERATIONS = 10_000
+# Each patch carries a halo of ``halo_rings`` rings around its core; below this many faces a
+# patch is mostly halo and the mesh is cut into very many patches.
+MIN_PATCH_FACES = 2_000
+DEMO_FACES = (500, 2_000_000)
+
+INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _integer(low: int, high: int | None = None):
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low or (high is not None and value > high):
+            allowed = f"from {low:,} to {high:,}" if high is not None else f"at least {low:,}"
+            raise argparse.ArgumentTypeError(f"must be an integer {allowed}, got {text!r}")
+        return value
+
+    parse.__name__ = "integer"
+    return parse
+
+
+def _format_name(text: str) -> str:
+    try:
+        return mesh_format("-", text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="jaxdenoise", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = _Parser(prog="jaxdenoise", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"jaxdenoise {__version__}")
     commands = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    run = commands.add_parser("denoise", help="denoise one mesh file", description="Denoise one mesh file.")
-    run.add_argument("input", type=Path, help="the noisy mesh (OBJ, OFF, PLY, STL)")
-    run.add_argument("output", type=Path, help="where to write the result; the format follows the extension")
+    run = commands.add_parser("denoise", help="denoise mesh files, folders or standard input",
+                              description=DENOISE_DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    run.add_argument("paths", nargs="+", metavar="PATH",
+                     help="IN OUT, INDIR OUTDIR, or inputs (files or folders) with -o OUTDIR; '-' for standard input/output")
+    run.add_argument("-o", "--output-dir", type=Path, metavar="OUTDIR",
+                     help="write every input into this folder (created if missing), names kept")
+    run.add_argument("--format", type=_format_name, metavar="EXT",
+                     help="obj, off, ply or stl: the format of '-' (standard input or output), and of the outputs "
+                          "(default: the output's extension; in a batch, the input's)")
+    run.add_argument("--recursive", action="store_true", help="take meshes in subfolders of input folders too")
+    run.add_argument("--skip-existing", action="store_true",
+                     help="skip inputs whose output exists (outputs appear whole or not at all, so this resumes a batch)")
+    run.add_argument("--force", action="store_true", help="allow overwriting an input file with its output")
+    run.add_argument("-v", "--verbose", action="store_true",
+                     help="print the JAX backend and devices, the model file and its sha256, faces, patches and stage times")
     _model_options(run)
 
     demo = commands.add_parser(
@@ -40,93 +109,379 @@ def _parser() -> argparse.ArgumentParser:
         "normals before and after.",
     )
     demo.add_argument("--out", type=Path, default=Path("jaxdenoise-demo"), help="folder for the meshes (default: %(default)s)")
-    demo.add_argument("--faces", type=int, default=20_000, help="size of the shape (default: %(default)s)")
-    demo.add_argument("--seed", type=int, default=0, help="shape and noise seed (default: %(default)s)")
+    demo.add_argument("--faces", type=_integer(*DEMO_FACES), default=20_000,
+                      help=f"size of the shape, {DEMO_FACES[0]:,} to {DEMO_FACES[1]:,} (default: %(default)s)")
+    demo.add_argument("--seed", type=_integer(0), default=0, help="shape and noise seed, >= 0 (default: %(default)s)")
     _model_options(demo)
+
+    commands.add_parser("info", help="print versions, the JAX backend and devices, the bundled model and the cache folder",
+                        description="Print the versions of jaxdenoise and its libraries, the JAX backend and devices, "
+                        "a summary of the bundled model and the compilation-cache folder.")
     return parser
 
 
 def _model_options(parser: argparse.ArgumentParser) -> None:
+    from jaxdenoise.options import DENOISE_ITERATIONS, FRAME_AVERAGING, REFINEMENTS, DenoiseOptions
+
+    defaults = DenoiseOptions()
     parser.add_argument("--weights", type=Path, help="a model file (default: the weights bundled with the package)")
     parser.add_argument(
-        "--iterations", type=int, default=None,
-        help="vertex-update iterations (default: %d, chosen on the training meshes for the bundled model; "
-        "the paper's is 60)" % _defaults().iterations,
+        "--iterations", type=_integer(0, MAX_ITERATIONS), default=None,
+        help=f"vertex-update iterations, 0 to {MAX_ITERATIONS:,} (default: {DENOISE_ITERATIONS}, chosen on the "
+             "training meshes for the bundled model; the paper's is 60)",
     )
     parser.add_argument(
-        "--patch-faces", type=int, default=None,
-        help="meshes above this many faces are processed in overlapping patches, bounding memory (default: 120000)",
+        "--patch-faces", type=_integer(MIN_PATCH_FACES), default=None,
+        help=f"meshes above this many faces are processed in overlapping patches, bounding memory; at least "
+             f"{MIN_PATCH_FACES:,} (default: {defaults.patch_faces})",
     )
     parser.add_argument(
-        "--frame-averaging", choices=("none", "signs"), default=None,
+        "--frame-averaging", choices=FRAME_AVERAGING, default=None,
         help="average the network over orientations of its frame: one pass (none), or the four sign choices "
-        "of its principal axes (signs: four passes) (default: %s)" % _defaults().frame_averaging,
+        f"of its principal axes (signs: four passes) (default: {defaults.frame_averaging})",
     )
     parser.add_argument(
-        "--refinement", choices=_refinements(), default=None,
+        "--refinement", choices=REFINEMENTS, default=None,
         help="after the vertex update, bilateral normal filtering and another vertex update, which smooths "
         "the roughness the network's normals leave and keeps creases (not in the paper): at one setting "
         "for every mesh (bilateral), or stronger on mostly flat CAD parts and lighter on curved ones "
-        "(adaptive); or nothing (none: the paper's pipeline) (default: %s)" % _defaults().refinement,
+        f"(adaptive); or nothing (none: the paper's pipeline) (default: {defaults.refinement})",
     )
-
-
-def _refinements():
-    from jaxdenoise.options import REFINEMENTS
-
-    return REFINEMENTS
-
-
-def _defaults():
-    from jaxdenoise.options import DenoiseOptions
-
-    return DenoiseOptions()
 
 
 def _options(args):
     from jaxdenoise.options import DenoiseOptions
 
-    if args.iterations is not None and args.iterations < 0:
-        raise ValueError(f"--iterations must be >= 0, got {args.iterations}")
-    if args.patch_faces is not None and args.patch_faces < 100:
-        raise ValueError(f"--patch-faces must be at least 100, got {args.patch_faces}")
-    changes = {}
-    if args.iterations is not None:
-        changes["iterations"] = args.iterations
-    if args.patch_faces is not None:
-        changes["patch_faces"] = args.patch_faces
-    if args.frame_averaging is not None:
-        changes["frame_averaging"] = args.frame_averaging
-    if args.refinement is not None:
-        changes["refinement"] = args.refinement
-    return DenoiseOptions(**changes)
+    names = {"iterations": "iterations", "patch_faces": "patch_faces",
+             "frame_averaging": "frame_averaging", "refinement": "refinement"}
+    return DenoiseOptions(**{field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None})
 
 
-def _model(args):
-    from jaxdenoise import weights
+def _check_weights(args) -> None:
+    if args.weights is not None and not args.weights.is_file():
+        raise ValueError(f"no weights file at {args.weights}")
 
-    return weights.load(args.weights)
+
+# ----------------------------------------------------------------------------------- the plan
+
+
+STDIO = "-"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One file to denoise: where it comes from and goes, and in which formats."""
+
+    source: str  # a path, or "-" for standard input
+    target: str  # a path, or "-" for standard output
+    source_format: str
+    target_format: str
+
+
+def _mesh_files(folder: Path, recursive: bool, exclude: Path | None) -> list[Path]:
+    walk = folder.rglob("*") if recursive else folder.iterdir()
+    found = []
+    for path in walk:
+        relative = path.relative_to(folder)
+        if any(part.startswith(".") for part in relative.parts) or path.suffix.lower() not in MESH_FORMATS:
+            continue  # hidden files (our own temporary files among them) and non-meshes
+        if exclude is not None and exclude != folder and exclude in path.parents:
+            continue  # outputs of an earlier run inside the input folder
+        if path.is_file():
+            found.append(path)
+    return sorted(found)
+
+
+def _plan(args) -> tuple[list[Job], list[Job], bool]:
+    """``(jobs to run, jobs skipped by --skip-existing, whether this is a batch)``, every output
+    checked; a ValueError on arguments that name no valid work."""
+    paths = args.paths
+    if args.output_dir is not None:
+        return (*_batch(args, [Path(p) for p in paths], args.output_dir), True)
+    if len(paths) == 1:
+        raise ValueError("no output given: write 'jaxdenoise denoise IN OUT', or name a folder with -o OUTDIR")
+    if len(paths) > 2:
+        raise ValueError(f"{len(paths)} paths given: for several inputs name the output folder with -o OUTDIR")
+    source, target = paths
+    if source != STDIO and Path(source).is_dir():
+        if target == STDIO:
+            raise ValueError("a folder of meshes cannot go to standard output; name an output folder")
+        return (*_batch(args, [Path(source)], Path(target)), True)
+    if source == STDIO:
+        if args.format is None:
+            raise ValueError("reading standard input ('-') needs --format EXT (one of obj, off, ply, stl)")
+        source_format = args.format
+    else:
+        if not Path(source).exists():
+            raise ValueError(f"no mesh file at {source}")
+        source_format = mesh_format(source)
+    if target == STDIO:
+        if args.format is None:
+            raise ValueError("writing standard output ('-') needs --format EXT (one of obj, off, ply, stl)")
+        job = Job(source, target, source_format, args.format)
+    else:
+        if Path(target).is_dir():
+            raise ValueError(f"{target}: is a folder; name the output file, or write -o {target} for a folder")
+        # With '-' as input, --format names the input's format; the output's is its extension.
+        file_type = None if source == STDIO else args.format
+        target_format = check_output_path(target, file_type, None if source == STDIO else source, args.force)
+        job = Job(source, target, source_format, target_format)
+    skipped = args.skip_existing and target != STDIO and Path(target).exists()
+    return ([], [job], False) if skipped else ([job], [], False)
+
+
+def _batch(args, inputs: list[Path], out_dir: Path) -> tuple[list[Job], list[Job]]:
+    check_output_folder(out_dir)
+    jobs: list[Job] = []
+    resolved_out = Path(os.path.abspath(out_dir))
+    for source in inputs:
+        if str(source) == STDIO:
+            raise ValueError("'-' (standard input) cannot be one of several inputs; give it alone: jaxdenoise denoise - OUT")
+        if source.is_dir():
+            files = _mesh_files(Path(os.path.abspath(source)), args.recursive, resolved_out)
+            if not files:
+                more = "" if args.recursive else " (--recursive takes subfolders too)"
+                raise ValueError(f"{source}: no mesh files ({', '.join(MESH_FORMATS)}) in this folder{more}")
+            pairs = [(source / relative, relative) for relative in (f.relative_to(os.path.abspath(source)) for f in files)]
+        elif source.is_file():
+            pairs = [(source, Path(source.name))]
+        else:
+            raise ValueError(f"no mesh file or folder at {source}")
+        for path, relative in pairs:
+            source_format = mesh_format(path)
+            target_format = args.format or source_format
+            target = out_dir / relative.with_suffix(target_format)
+            if Path(os.path.abspath(target)) == Path(os.path.abspath(path)) and not args.force:
+                raise ValueError(f"{target}: would overwrite its input; choose another output folder or pass --force")
+            jobs.append(Job(str(path), str(target), source_format, target_format))
+    seen: dict[str, str] = {}
+    for job in jobs:
+        if job.target in seen:
+            raise ValueError(f"{seen[job.target]} and {job.source} would both be written to {job.target}")
+        seen[job.target] = job.source
+    if args.skip_existing:
+        return [j for j in jobs if not Path(j.target).exists()], [j for j in jobs if Path(j.target).exists()]
+    return jobs, []
+
+
+# ------------------------------------------------------------------------------------ running
+
+
+class _Report:
+    """What the user sees on stderr: one line per file, a progress bar over files on a terminal.
+
+    The bar is rich's (a dependency of flax; it handles terminal widths, redraws and lines
+    printed above the bar, which a hand-written bar gets wrong); nothing is drawn when stderr
+    is not a terminal, so logs and pipes get the plain lines only.
+    """
+
+    def __init__(self, total: int, verbose: bool):
+        self.verbose = verbose
+        self.progress = None
+        self.task = None
+        self.total = total
+        if sys.stderr.isatty():
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+            self.progress = Progress(
+                SpinnerColumn(), TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                TimeElapsedColumn(), console=Console(stderr=True, highlight=False), transient=True,
+            )
+
+    def __enter__(self):
+        if self.progress is not None:
+            self.progress.start()
+            self.task = self.progress.add_task("starting", total=self.total)
+        return self
+
+    def __exit__(self, *exc):
+        if self.progress is not None:
+            self.progress.stop()
+        return False
+
+    def line(self, text: str) -> None:
+        if self.progress is not None:
+            self.progress.console.print(text, markup=False, highlight=False, soft_wrap=True)
+        else:
+            print(text, file=sys.stderr, flush=True)
+
+    def detail(self, text: str) -> None:
+        if self.verbose:
+            self.line(text)
+
+    def stage(self, text: str) -> None:
+        if self.progress is not None:
+            self.progress.update(self.task, description=text)
+
+    def advance(self) -> None:
+        if self.progress is not None:
+            self.progress.advance(self.task)
+
+
+@contextlib.contextmanager
+def _stdout_kept_for_mesh(needed: bool):
+    """While a mesh goes to standard output, everything else that would print there (Python or
+    native code) goes to stderr; yields the binary stream the mesh is written to."""
+    if not needed:
+        yield None
+        return
+    try:
+        sys.stdout.flush()
+        saved = os.dup(1)
+    except (OSError, ValueError, AttributeError):  # no real descriptor (an embedding, a test)
+        stream = sys.stdout.buffer if hasattr(sys.stdout, "buffer") else sys.stdout
+        with contextlib.redirect_stdout(sys.stderr):
+            yield stream
+        return
+    os.dup2(2, 1)
+    try:
+        with open(saved, "wb", closefd=False) as stream, contextlib.redirect_stdout(sys.stderr):
+            yield stream
+    finally:
+        sys.stdout.flush()
+        os.dup2(saved, 1)
+        os.close(saved)
+
+
+def _count_patches(mesh_in, options) -> int:
+    from jaxdenoise import facet_graph, mesh, patches
+
+    if len(mesh_in.faces) <= options.patch_faces:
+        return 1
+    prepared = mesh.prepare(mesh_in)
+    graph = facet_graph.facet_graph(prepared.faces, kind=options.graph_kind)
+    return len(patches.make_patches(graph, options.patch_faces, options.halo_rings, seed=options.seed))
 
 
 def _denoise(args) -> int:
-    from jaxdenoise import io, pipeline
-
     options = _options(args)
-    params, config = _model(args)
-    noisy = io.load_mesh(args.input)
+    _check_weights(args)
+    jobs, skipped, batch = _plan(args)
+    single = not batch
+    for job in skipped:
+        print(f"{job.source}: skipped, {job.target} exists", file=sys.stderr)
+    if not jobs:
+        print(f"nothing to do: {len(skipped)} skipped", file=sys.stderr)
+        return 0
     start = time.perf_counter()
-    print(f"denoising {args.input} ({len(noisy.faces)} faces)...", file=sys.stderr, flush=True)
+    to_stdout = any(job.target == STDIO for job in jobs)
+    done = failed = 0
+    with _stdout_kept_for_mesh(to_stdout) as stdout, _Report(len(jobs), args.verbose) as report:
+        report.stage("loading JAX and the model")
+        import jax
+
+        from jaxdenoise import io, pipeline, weights
+
+        params, config = weights.load(args.weights)
+        setup = time.perf_counter() - start
+        report.detail(f"jaxdenoise {__version__}, JAX {jax.__version__}: backend {jax.default_backend()}, "
+                      f"devices {', '.join(str(d) for d in jax.devices())}")
+        model = str(args.weights) if args.weights is not None else "the bundled model.msgpack"
+        report.detail(f"model: {model}, sha256 {weights.sha256(args.weights)}; import and load {setup:.2f} s")
+        for job in jobs:
+            try:
+                _one(job, params, config, options, io, pipeline, report, stdout)
+                done += 1
+            except (ValueError, OSError) as error:  # MeshError and WeightsError are ValueErrors
+                if single:
+                    raise
+                failed += 1
+                report.line(f"{job.source}: failed: {_one_line(error)}")
+            except Exception as error:  # a bug, not the input's fault: report it and go on
+                if single or args.verbose:
+                    raise
+                failed += 1
+                report.line(f"{job.source}: failed: internal error ({type(error).__name__}: {_one_line(error)})")
+            report.advance()
+    if not single:
+        print(f"{done} done, {len(skipped)} skipped, {failed} failed in {time.perf_counter() - start:.1f} s",
+              file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _one(job: Job, params, config, options, io, pipeline, report: _Report, stdout) -> None:
+    name = Path(job.source).name if job.source != STDIO else "standard input"
+    report.stage(f"reading {name}")
+    t0 = time.perf_counter()
+    if job.source == STDIO:
+        noisy = io.load_mesh_bytes(sys.stdin.buffer.read(), job.source_format, "<stdin>")
+    else:
+        noisy = io.load_mesh(job.source, job.source_format)
+    t1 = time.perf_counter()
+    if report.verbose:
+        report.detail(f"{job.source}: {len(noisy.faces)} faces, {len(noisy.vertices)} vertices, "
+                      f"{_count_patches(noisy, options)} patch(es) of at most {options.patch_faces} faces")
+    report.stage(f"denoising {name} ({len(noisy.faces):,} faces)")
+    t2 = time.perf_counter()
     result = pipeline.denoise(noisy, params, config, options)
-    io.save_mesh(result, args.output)
-    print(f"wrote {args.output} in {time.perf_counter() - start:.1f} s", file=sys.stderr)
-    return 0
+    t3 = time.perf_counter()
+    report.stage(f"writing {name}")
+    if job.target == STDIO:
+        stdout.write(io.mesh_bytes(result, job.target_format))
+        stdout.flush()
+    else:
+        Path(job.target).parent.mkdir(parents=True, exist_ok=True)
+        io.save_mesh(result, job.target, job.target_format)
+    t4 = time.perf_counter()
+    target = "standard output" if job.target == STDIO else job.target
+    report.line(f"{job.source} -> {target}: {len(noisy.faces):,} faces in {t4 - t0:.1f} s")
+    report.detail(f"  load {t1 - t0:.2f} s, denoise {t3 - t2:.2f} s, write {t4 - t3:.2f} s")
 
 
 def _demo(args) -> int:
+    options = _options(args)
+    _check_weights(args)
+    check_output_folder(args.out)
+    for name in ("clean.ply", "noisy.ply", "denoised.ply", "noisy-denoised-clean.png"):
+        if (args.out / name).is_dir():
+            raise ValueError(f"{args.out / name}: is a folder; the demo writes a file there")
     # The one command that needs the evaluation modules (shapes, noise, scores), loaded only here.
-    from jaxdenoise import demo
+    from jaxdenoise import demo, weights
 
-    return demo.run(args.out, args.faces, args.seed, _options(args), *_model(args))
+    return demo.run(args.out, args.faces, args.seed, options, *weights.load(args.weights))
+
+
+def _model_card_summary() -> list[str]:
+    from importlib import resources
+
+    card = resources.files("jaxdenoise").joinpath("weights", "MODEL_CARD.md")
+    if not card.is_file():
+        return []
+    lines = [line.strip() for line in card.read_text().splitlines()]
+    title = next((line.lstrip("# ") for line in lines if line.startswith("# ")), "")
+    first = next((line for line in lines if line and not line.startswith("#")), "")
+    return [f"  {title}: {first}" if title else f"  {first}"]
+
+
+def _info(args) -> int:
+    import platform
+
+    import jax
+    import numpy
+    import trimesh
+
+    from jaxdenoise import pipeline, weights
+
+    print(f"jaxdenoise {__version__} (python {platform.python_version()})")
+    print(f"jax {jax.__version__}, numpy {numpy.__version__}, trimesh {trimesh.__version__}")
+    print(f"backend: {jax.default_backend()}; devices: {', '.join(str(d) for d in jax.devices())}")
+    if weights.bundled_bytes() is None:
+        print("bundled model: none in this version")
+    else:
+        _, config = weights.bundled_model()
+        print(f"bundled model: model.msgpack, sha256 {weights.sha256()}")
+        print(f"  network: m={config.m}, widths {list(config.widths)}, head width {config.head_width}, "
+              f"frame {config.frame}, multi-scale {config.multi_scale}")
+        for line in _model_card_summary():
+            print(line)
+    cache = pipeline.enable_compilation_cache()
+    print(f"compilation cache: {cache if cache is not None else 'off'} (JAXDENOISE_CACHE moves it; 'off' disables it)")
+    return 0
+
+
+def _one_line(error: BaseException) -> str:
+    return " ".join(str(error).split()) or type(error).__name__
 
 
 def main(argv=None) -> int:
@@ -135,11 +490,42 @@ def main(argv=None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
+    command = {"denoise": _denoise, "demo": _demo, "info": _info}[args.command]
     try:
-        return {"denoise": _denoise, "demo": _demo}[args.command](args)
-    except (ValueError, OSError) as error:  # MeshError and WeightsError are ValueErrors
-        print(f"jaxdenoise {args.command}: error: {error}", file=sys.stderr)
+        with _warnings_on_one_line(args.command):
+            return command(args)
+    except KeyboardInterrupt:
+        print(f"jaxdenoise {args.command}: interrupted", file=sys.stderr)
+        return INTERRUPTED
+    except BrokenPipeError:
+        with contextlib.suppress(OSError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), 1)
+        print(f"jaxdenoise {args.command}: error: standard output was closed", file=sys.stderr)
         return 2
+    except (ValueError, OSError) as error:  # MeshError and WeightsError are ValueErrors
+        print(f"jaxdenoise {args.command}: error: {_one_line(error)}", file=sys.stderr)
+        return 2
+    except Exception as error:
+        if getattr(args, "verbose", False):
+            import traceback
+
+            traceback.print_exc()
+        print(f"jaxdenoise {args.command}: error: internal error ({type(error).__name__}: {_one_line(error)}); "
+              "rerun with -v for the traceback", file=sys.stderr)
+        return 2
+
+
+@contextlib.contextmanager
+def _warnings_on_one_line(command: str):
+    """Python warnings (STL precision, a mesh returned unchanged) as one line each on stderr."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"jaxdenoise {command}: warning: {_one_line(message)}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        yield
 
 
 if __name__ == "__main__":
