@@ -371,9 +371,21 @@ def multiscale_toy_section(budgets: tuple[int, ...] = (40, 120, 320, 1000)) -> l
         ["update"] + [f"{b} iterations" for b in budgets], body)
 
 
+def cli_section() -> list[str]:
+    result = load("cli")
+    if not result:
+        return []
+    rows = result["rows"]
+    body = [[r["metric"], f"{r['value']:.3f}", r["unit"], f"{r['faces']:,}" if r.get("faces") else "",
+             str(r.get("meshes", ""))] for r in rows]
+    return section("Command line, whole process", "cli", result,
+                   "Medians of fresh `python -m jaxdenoise` processes after a warm-up run; other work ran "
+                   "beside them.") + table(["metric", "median", "unit", "faces per mesh", "meshes"], body)
+
+
 SECTIONS = (core_section, network_section, vertex_update_section, coarsening_section, train_section,
             baselines_section, quality_section, options_section, refinement_section, scans_section,
-            clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section)
+            clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section, cli_section)
 
 
 def render() -> str:
