@@ -22,10 +22,18 @@ TINY = unet.UNetConfig(m=4, widths=(8, 16, 16), head_width=32)
 FAST = ["--iterations", "2", "--refinement", "none"]
 
 
+def _untrained(config, seed=0):
+    """Parameters of the shapes init_params gives, drawn with numpy: an untrained network
+    without compiling JAX's random initialisation (which takes a minute on a busy 2-core CPU)."""
+    shapes = jax.eval_shape(lambda key: unet.init_params(key, config), jax.random.key(0))
+    rng = np.random.default_rng(seed)
+    return jax.tree_util.tree_map(lambda s: (0.1 * rng.standard_normal(s.shape)).astype(s.dtype), shapes)
+
+
 @pytest.fixture(scope="module")
 def model_file(tmp_path_factory):
     path = tmp_path_factory.mktemp("model") / "tiny.msgpack"
-    weights.save_model(path, unet.init_params(jax.random.key(0), TINY), TINY)
+    weights.save_model(path, _untrained(TINY), TINY)
     return path
 
 
@@ -46,7 +54,7 @@ def _env():
 
 
 def test_model_file_round_trips_parameters_and_configuration(tmp_path):
-    params = unet.init_params(jax.random.key(1), TINY)
+    params = _untrained(TINY, seed=1)
     params2, config2 = weights.load_model(weights.save_model(tmp_path / "m.msgpack", params, TINY))
     assert config2 == TINY
     flat, flat2 = jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(params2)
