@@ -87,7 +87,7 @@ def load_mesh_bytes(data: bytes, file_type: str, name: str = "<stdin>", *, merge
 
 
 def _from_bytes(data: bytes, chosen: str, name: str, merge_vertices: bool) -> trimesh.Trimesh:
-    if not data.strip():
+    if not data or data.isspace():  # no copy of a large file
         raise MeshError(f"{name}: the file is empty")
     reader = {".obj": _read_obj, ".off": _read_off, ".ply": _read_ply, ".stl": _read_stl}[chosen]
     vertices, faces = reader(data, name)
