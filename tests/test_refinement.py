@@ -10,6 +10,7 @@ import pytest
 import trimesh
 
 from jaxdenoise import mesh, pipeline, refinement, unet
+from tests.helpers import TINY
 
 
 def grid(n: int = 16, height=lambda x, y: 0.0 * x):
@@ -86,7 +87,8 @@ def test_a_broken_mesh_is_refused_with_the_count():
         refinement.refine_adaptive(broken, faces)
 
 
-def noisy_crease_and_its_plain_update():
+@pytest.fixture(scope="module")
+def crease_update():
     """A noisy 0.3-slope crease, a random-weight network, and the mesh after the plain vertex
     update at denoise's iterations (prepared coordinates): what every refinement starts from."""
     import jax
@@ -96,7 +98,7 @@ def noisy_crease_and_its_plain_update():
     vertices, faces = grid(n=12, height=lambda x, y: 0.3 * np.abs(x))
     rng = np.random.default_rng(1)
     noisy = trimesh.Trimesh(vertices + rng.normal(0.0, 0.01, vertices.shape), faces, process=False)
-    config = unet.UNetConfig()
+    config = TINY
     params = unet.init_params(jax.random.key(0), config)
     prepared = mesh.prepare(noisy)
     options = pipeline.DenoiseOptions(refinement="none")
@@ -105,8 +107,8 @@ def noisy_crease_and_its_plain_update():
     return noisy, params, config, prepared, updated
 
 
-def test_denoise_with_the_bilateral_refinement_refines_and_none_is_the_plain_vertex_update():
-    noisy, params, config, prepared, updated = noisy_crease_and_its_plain_update()
+def test_denoise_with_the_bilateral_refinement_refines_and_none_is_the_plain_vertex_update(crease_update):
+    noisy, params, config, prepared, updated = crease_update
     faces = np.asarray(noisy.faces)
     plain = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="none"))
     refined = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="bilateral"))
@@ -119,6 +121,21 @@ def test_denoise_with_the_bilateral_refinement_refines_and_none_is_the_plain_ver
 def test_an_unknown_refinement_is_refused():
     with pytest.raises(ValueError, match="refinement must be one of .* got 'median'"):
         pipeline.DenoiseOptions(refinement="median")
+    with pytest.raises(ValueError, match="refinement must be one of .* got 'median'"):
+        refinement.run("median", *grid())
+
+
+def test_run_names_each_refinement():
+    vertices, faces = grid(n=12, height=lambda x, y: 0.3 * np.abs(x))
+    rough = vertices + np.random.default_rng(5).normal(0.0, 0.01, vertices.shape)
+    none = refinement.run("none", rough, faces)
+    np.testing.assert_array_equal(none, rough)
+    assert none.dtype == np.float64
+    np.testing.assert_array_equal(refinement.run("bilateral", rough, faces),
+                                  refinement.refine(rough, faces, **refinement.REFINEMENT))
+    np.testing.assert_array_equal(refinement.run("adaptive", rough, faces), refinement.refine_adaptive(rough, faces))
+    assert not np.allclose(refinement.run("bilateral", rough, faces), rough)
+    assert set(refinement.REFINEMENTS) == {"adaptive", "bilateral", "none"}
 
 
 def test_the_default_refinement_is_the_setting_measured_best_on_the_training_meshes():
@@ -182,8 +199,8 @@ def test_the_adaptive_refinement_filters_flat_parts_with_the_flat_setting_and_ot
     assert refinement.adaptive_setting(vertices, faces, always_general) == always_general["general"]
 
 
-def test_denoise_with_the_adaptive_refinement_is_the_plain_update_then_refine_adaptive():
-    noisy, params, config, prepared, updated = noisy_crease_and_its_plain_update()
+def test_denoise_with_the_adaptive_refinement_is_the_plain_update_then_refine_adaptive(crease_update):
+    noisy, params, config, prepared, updated = crease_update
     adaptive = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="adaptive"))
     expected = prepared.to_trimesh(refinement.refine_adaptive(updated, prepared.faces), np.asarray(noisy.faces))
     np.testing.assert_allclose(adaptive.vertices, expected.vertices, atol=1e-6)
