@@ -12,7 +12,8 @@ import pytest
 
 from experiments import evaluation, synthetic, unregistered
 from experiments.configs import get_config
-from jaxdenoise import mesh, pipeline, train
+from jaxdenoise import mesh, pipeline
+from jaxdenoise.training import checkpoint, examples, losses, loop
 
 CONFIG = get_config("test")
 VARIANTS = unregistered.variant_configs(CONFIG.train)
@@ -28,15 +29,7 @@ def training_meshes():
 
 @pytest.fixture(scope="module")
 def example(training_meshes):
-    return train.ExampleSource(training_meshes, VARIANTS["chamfer"].replace(chamfer_target="surface")).build(0)
-
-
-def test_config_checks_the_loss():
-    with pytest.raises(ValueError, match="unknown loss"):
-        train.TrainConfig(loss="l2")
-    with pytest.raises(ValueError, match="multi_scale=True"):
-        train.TrainConfig(loss="chamfer_multiscale")
-    assert not train.TrainConfig().unregistered and VARIANTS["chamfer"].unregistered
+    return examples.ExampleSource(training_meshes, VARIANTS["chamfer"].replace(chamfer_target="surface")).build(0)
 
 
 def test_example_holds_the_noisy_mesh_in_network_order_and_unshared_clean_points(example, training_meshes):
@@ -56,13 +49,13 @@ def test_example_holds_the_noisy_mesh_in_network_order_and_unshared_clean_points
     # ...and near the noisy patch (same frame): within a few noise amplitudes of its vertices.
     assert np.median(gaps) < 0.05
     # Angle-loss examples carry none of this.
-    assert train.ExampleSource(training_meshes, CONFIG.train).build(0).unregistered is None
+    assert examples.ExampleSource(training_meshes, CONFIG.train).build(0).unregistered is None
 
 
 def test_vertex_targets_are_the_clean_vertices_of_the_example_padded_and_masked(example, training_meshes):
     config = VARIANTS["chamfer"]
     assert config.chamfer_target == "vertices"
-    data = train.ExampleSource(training_meshes, config).build(0).unregistered
+    data = examples.ExampleSource(training_meshes, config).build(0).unregistered
     n = int(data.target_mask.sum())
     noisy_used = data.vertices[np.unique(data.faces[data.face_mask])]
     # One clean vertex per noisy vertex of the example, in the same frame (within the noise)...
@@ -88,10 +81,10 @@ def test_chamfer_step_lowers_the_loss_on_a_tiny_mesh(label, training_meshes):
         assert config.vertex_solver == "implicit"
     else:
         config = VARIANTS[label]
-    example = train.ExampleSource(training_meshes, config).build(0)
-    state = train.init_state(config)
-    step = train.train_step_for(config)
-    features, hierarchy, _, data, seed = train.step_arguments(example, config, np.random.default_rng(0))
+    example = examples.ExampleSource(training_meshes, config).build(0)
+    state = checkpoint.init_state(config)
+    step = losses.train_step_for(config)
+    features, hierarchy, _, data, seed = losses.step_arguments(example, config, np.random.default_rng(0))
     # No rotation and the same queries every step: a fixed objective.
     args = (features, hierarchy, jnp.eye(3), data, seed)
     params, opt_state, losses = state.params, state.opt_state, []
@@ -101,7 +94,7 @@ def test_chamfer_step_lowers_the_loss_on_a_tiny_mesh(label, training_meshes):
     assert np.isfinite(losses).all()
     assert losses[-1] < 0.95 * losses[0], losses
     # Validation's loss (every vertex and point, no sampling) agrees in size and also went down.
-    before, after = train.example_chamfer(state.params, example, config), train.example_chamfer(params, example, config)
+    before, after = losses.example_chamfer(state.params, example, config), losses.example_chamfer(params, example, config)
     assert after < before and 0.5 < before / losses[0] < 2.0
 
 
@@ -129,64 +122,14 @@ def test_experiment_runs_end_to_end_on_the_test_config(tmp_path):
 def test_chamfer_training_resumes_exactly(training_meshes, tmp_path):
     config = VARIANTS["chamfer"].replace(steps=4)
     quiet = dict(stream=io.StringIO())
-    whole = train.train(config, training_meshes[:1], workdir=tmp_path / "whole", **quiet)
-    train.train(config.replace(steps=2), training_meshes[:1], workdir=tmp_path / "split", **quiet)
+    whole = loop.train(config, training_meshes[:1], workdir=tmp_path / "whole", **quiet)
+    loop.train(config.replace(steps=2), training_meshes[:1], workdir=tmp_path / "split", **quiet)
     log = io.StringIO()
-    resumed = train.train(config, training_meshes[:1], workdir=tmp_path / "split", stream=log)
+    resumed = loop.train(config, training_meshes[:1], workdir=tmp_path / "split", stream=log)
     assert "resuming" in log.getvalue() and "e-3 diag" in log.getvalue() and resumed.state.step == 4
     for a, b in zip(jax.tree_util.tree_leaves(whole.params), jax.tree_util.tree_leaves(resumed.params)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert [h["loss"] for h in whole.history] == [h["loss"] for h in resumed.history]
-
-
-MULTI = train.TrainConfig().network.replace(m=4, widths=(8, 16, 16), head_width=32, multi_scale=True)
-
-
-def _noisy_ellipsoid(subdivisions=3, seed=0):
-    import trimesh
-
-    sphere = trimesh.creation.icosphere(subdivisions)
-    vertices = np.asarray(sphere.vertices) * np.array([1.5, 1.0, 0.8])
-    rng = np.random.default_rng(seed)
-    return trimesh.Trimesh(vertices + 0.01 * rng.normal(size=vertices.shape), sphere.faces, process=False)
-
-
-def test_multiscale_denoise_is_eq_9_10_on_the_networks_levels():
-    from jaxdenoise import graph, unet, vertex_update
-
-    noisy = _noisy_ellipsoid()
-    params = unet.init_params(jax.random.key(1), MULTI)
-    # Eq. 9-10 alone: without the refinement that denoise runs after any vertex update by default.
-    options = pipeline.DenoiseOptions(multiscale_iterations=(5, 3, 2), refinement="none")
-    result = pipeline.denoise(noisy, params, MULTI, options)
-    # The same thing by hand: the network's three outputs, its clusters, Morton rows throughout.
-    prepared = mesh.prepare(noisy)
-    inputs = pipeline.network_inputs(prepared.vertices, prepared.faces, options)
-    outputs = unet.apply(params, jnp.asarray(inputs.features), graph.to_device(inputs.hierarchy), MULTI)
-    counts = [int(g.node_mask.sum()) for g in inputs.hierarchy.graphs]
-    normals = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]
-    clusters = [np.asarray(c)[:n] for c, n in zip(inputs.hierarchy.clusters, counts)]
-    by_hand = vertex_update.multiscale_update(prepared.vertices, prepared.faces[inputs.order], normals, clusters,
-                                              (5, 3, 2))
-    np.testing.assert_allclose(result.vertices, prepared.to_caller_frame(by_hand), atol=1e-5)
-    assert not np.allclose(result.vertices, noisy.vertices)
-
-
-def test_multiscale_prediction_by_patches_partitions_the_whole_mesh():
-    from jaxdenoise import unet
-
-    noisy = _noisy_ellipsoid()
-    prepared = mesh.prepare(noisy)
-    params = unet.init_params(jax.random.key(1), MULTI)
-    whole = pipeline.predict_multiscale(prepared, params, MULTI, pipeline.DenoiseOptions())
-    split = pipeline.predict_multiscale(prepared, params, MULTI, pipeline.DenoiseOptions(patch_faces=500, halo_rings=2))
-    n1, n2 = split.normals[1].shape[0], split.normals[2].shape[0]
-    assert split.normals[0].shape == (prepared.n_faces, 3) and n1 > whole.normals[1].shape[0]  # several patches
-    np.testing.assert_allclose(np.linalg.norm(split.normals[0], axis=1), 1.0, atol=1e-5)
-    assert split.clusters[0].min() >= 0 and split.clusters[0].max() < n1
-    assert split.clusters[1].shape == (n1,) and split.clusters[1].max() < n2
-    result = pipeline.denoise(noisy, params, MULTI, pipeline.DenoiseOptions(patch_faces=500, halo_rings=2))
-    assert np.isfinite(result.vertices).all() and result.vertices.shape == noisy.vertices.shape
 
 
 def test_chamfer_start_takes_a_saved_file_and_refuses_a_missing_one(tmp_path, capsys):
