@@ -131,6 +131,13 @@ def identity_head(params, config):
     return {**params, "head0": head}
 
 
+def leaves_equal(a, b) -> bool:
+    """Whether two pytrees of arrays have the same structure and exactly the same values."""
+    return (jax.tree_util.tree_structure(a) == jax.tree_util.tree_structure(b)
+            and all(np.array_equal(np.asarray(x), np.asarray(y))
+                    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b))))
+
+
 # unet.apply jitted once for every test module: an eager run of the network compiles each of its
 # operations apart, which is far slower than compiling it whole.
 apply_jit = jax.jit(unet.apply, static_argnames="config")

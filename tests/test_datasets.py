@@ -5,7 +5,7 @@ import pytest
 
 from jaxdenoise.datasets import CNRDataset, check_same_faces, default_meshes_dir, fresh_pairs, procedural_pairs
 from jaxdenoise.io import save_mesh
-from jaxdenoise.mesh import MeshError, prepare
+from jaxdenoise.mesh import MeshError
 from jaxdenoise.noise import add_noise
 
 MESHES = default_meshes_dir()

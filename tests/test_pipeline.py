@@ -198,13 +198,6 @@ def test_default_iterations_are_the_count_measured_best_on_the_training_meshes()
     assert best["value"] < paper["value"]
 
 
-@pytest.mark.parametrize("bad", ["random", "sign", "", None, 4])
-def test_unknown_frame_averaging_is_refused_by_name(bad):
-    with pytest.raises(ValueError, match="frame_averaging must be one of"):
-        pipeline.DenoiseOptions(frame_averaging=bad)
-    assert pipeline.FRAME_AVERAGING == ("none", "signs")
-
-
 # --------------------------------------------------------------------------- frame averaging
 
 

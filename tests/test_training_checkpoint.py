@@ -11,12 +11,7 @@ from jaxdenoise import unet, weights
 from jaxdenoise.training import checkpoint
 from jaxdenoise.training.config import config_to_dict
 from jaxdenoise.training.examples import make_example
-from tests.helpers import TINY, apply_jit, tiny_train_config
-
-
-def _leaves_equal(a, b) -> bool:
-    return all(np.array_equal(np.asarray(x), np.asarray(y))
-               for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
+from tests.helpers import TINY, apply_jit, leaves_equal, tiny_train_config
 
 
 @pytest.fixture(scope="module")
@@ -40,8 +35,8 @@ def test_a_checkpoint_restores_params_optimiser_step_generator_and_history_exact
     restored, saved_config = checkpoint.load_checkpoint(path, fresh)
     assert saved_config == config_to_dict(config)
     assert restored.step == 3 and restored.history == state.history
-    assert _leaves_equal(restored.params, state.params) and _leaves_equal(restored.opt_state, state.opt_state)
-    assert not _leaves_equal(restored.params, fresh.params) and not _leaves_equal(restored.opt_state, fresh.opt_state)
+    assert leaves_equal(restored.params, state.params) and leaves_equal(restored.opt_state, state.opt_state)
+    assert not leaves_equal(restored.params, fresh.params) and not leaves_equal(restored.opt_state, fresh.opt_state)
     assert jax.tree_util.tree_structure(restored.opt_state) == jax.tree_util.tree_structure(fresh.opt_state)
     # The generator continues where it stopped.
     np.testing.assert_array_equal(restored.rng.integers(2**31, size=5), state.rng.integers(2**31, size=5))
@@ -50,9 +45,9 @@ def test_a_checkpoint_restores_params_optimiser_step_generator_and_history_exact
 def test_the_initial_state_follows_the_seed_and_its_generator_the_example_seed():
     base = tiny_train_config(seed=3)
     later = base.replace(example_seed=4)
-    assert _leaves_equal(checkpoint.init_state(base).params, checkpoint.init_state(later).params)
+    assert leaves_equal(checkpoint.init_state(base).params, checkpoint.init_state(later).params)
     assert checkpoint.init_state(base).rng.integers(2**31) != checkpoint.init_state(later).rng.integers(2**31)
-    assert not _leaves_equal(checkpoint.init_state(base).params, checkpoint.init_state(base.replace(seed=4)).params)
+    assert not leaves_equal(checkpoint.init_state(base).params, checkpoint.init_state(base.replace(seed=4)).params)
 
 
 def test_saved_run_and_load_network_read_checkpoints_model_files_and_the_bundled_model(tmp_path):
@@ -62,13 +57,13 @@ def test_saved_run_and_load_network_read_checkpoints_model_files_and_the_bundled
     path = checkpoint.save_checkpoint(tmp_path / "checkpoint.msgpack", state, config)
     run = checkpoint.read_saved_run(path)
     assert run.network == config.network and run.step == 2 and run.history == state.history
-    assert run.config["steps"] == 5 and _leaves_equal(run.params, state.params)
+    assert run.config["steps"] == 5 and leaves_equal(run.params, state.params)
     params, network, description = checkpoint.load_network(path)
-    assert network == config.network and _leaves_equal(params, state.params)
+    assert network == config.network and leaves_equal(params, state.params)
     assert description == f"checkpoint {path} at step 2"
     model = weights.save_model(tmp_path / "model.msgpack", state.params, config.network)
     params, network, description = checkpoint.load_network(model)
-    assert network == config.network and _leaves_equal(params, state.params) and description == f"model {model}"
+    assert network == config.network and leaves_equal(params, state.params) and description == f"model {model}"
     if weights.bundled_bytes() is not None:
         params, network, description = checkpoint.load_network()
         assert network == weights.bundled_model()[1] and "bundled" in description
@@ -104,7 +99,7 @@ def test_initial_params_refuse_a_missing_file_junk_and_other_shapes(tmp_path):
         checkpoint.initial_params(path, template)
     # A file of the same network gives its own parameters.
     same = weights.save_model(tmp_path / "same.msgpack", template, TINY)
-    assert _leaves_equal(checkpoint.initial_params(same, unet.init_params(jax.random.key(3), TINY)), template)
+    assert leaves_equal(checkpoint.initial_params(same, unet.init_params(jax.random.key(3), TINY)), template)
 
 
 def _moved(params, path, rows=None):

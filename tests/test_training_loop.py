@@ -5,7 +5,6 @@ import io
 import json
 import shutil
 
-import jax
 import numpy as np
 import pytest
 import trimesh
@@ -13,16 +12,11 @@ import trimesh
 from jaxdenoise.training.checkpoint import init_state, read_saved_run
 from jaxdenoise.training.examples import training_mesh
 from jaxdenoise.training.loop import Progress, train
-from tests.helpers import TINY, tiny_train_config
+from tests.helpers import TINY, leaves_equal, tiny_train_config
 
 # Two examples per update: every test below also runs through the gradient accumulation, and all
 # of them share its one compiled step.
 CONFIG = tiny_train_config(accumulate=2)
-
-
-def _leaves_equal(a, b) -> bool:
-    return all(np.array_equal(np.asarray(x), np.asarray(y))
-               for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b)))
 
 
 @pytest.fixture(scope="module")
@@ -51,7 +45,7 @@ def test_a_resumed_run_matches_an_uninterrupted_one_and_validates_at_the_end(ico
     log = io.StringIO()
     resumed = train(CONFIG, [ico], workdir=tmp_path / "split", stream=log)
     assert "resuming" in log.getvalue() and resumed.state.step == 4
-    assert _leaves_equal(whole.params, resumed.params)
+    assert leaves_equal(whole.params, resumed.params)
     assert [h["loss"] for h in whole.history] == [h["loss"] for h in resumed.history]
     assert read_saved_run(tmp_path / "split" / "checkpoint.msgpack").step == 4
     # A checkpoint refuses a run whose configuration differs in what shapes the result.
@@ -62,9 +56,9 @@ def test_a_resumed_run_matches_an_uninterrupted_one_and_validates_at_the_end(ico
 def test_accumulated_steps_update_once_every_k_examples(ico):
     start = init_state(CONFIG).params
     after_one = train(CONFIG.replace(steps=1), [ico], stream=io.StringIO())
-    assert _leaves_equal(start, after_one.params)  # the update comes with the second example
+    assert leaves_equal(start, after_one.params)  # the update comes with the second example
     after_two = train(CONFIG.replace(steps=2), [ico], stream=io.StringIO())
-    assert not _leaves_equal(start, after_two.params)
+    assert not leaves_equal(start, after_two.params)
     assert after_two.compiled_signatures >= 1 and np.isfinite([h["loss"] for h in after_two.history]).all()
 
 
@@ -73,8 +67,8 @@ def test_init_from_starts_a_new_run_from_a_checkpoint(ico, split_run, tmp_path):
     log = io.StringIO()
     tuned = train(CONFIG.replace(steps=0, init_from=str(saved)), [ico], workdir=tmp_path, stream=log)
     assert "starting from the parameters" in log.getvalue()
-    assert _leaves_equal(tuned.params, read_saved_run(saved).params)
-    assert not _leaves_equal(tuned.params, init_state(CONFIG).params)
+    assert leaves_equal(tuned.params, read_saved_run(saved).params)
+    assert not leaves_equal(tuned.params, init_state(CONFIG).params)
     wider = CONFIG.replace(network=TINY.replace(head_width=48), init_from=str(saved))
     with pytest.raises(ValueError, match="shape"):
         train(wider, [ico], workdir=tmp_path / "wider", stream=io.StringIO())

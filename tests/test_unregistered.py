@@ -13,7 +13,8 @@ import pytest
 from experiments import evaluation, synthetic, unregistered
 from experiments.configs import get_config
 from jaxdenoise import mesh, pipeline
-from jaxdenoise.training import checkpoint, examples, losses, loop
+from jaxdenoise.training import checkpoint, examples, loop
+from jaxdenoise.training import losses as training_losses
 
 CONFIG = get_config("test")
 VARIANTS = unregistered.variant_configs(CONFIG.train)
@@ -83,8 +84,8 @@ def test_chamfer_step_lowers_the_loss_on_a_tiny_mesh(label, training_meshes):
         config = VARIANTS[label]
     example = examples.ExampleSource(training_meshes, config).build(0)
     state = checkpoint.init_state(config)
-    step = losses.train_step_for(config)
-    features, hierarchy, _, data, seed = losses.step_arguments(example, config, np.random.default_rng(0))
+    step = training_losses.train_step_for(config)
+    features, hierarchy, _, data, seed = training_losses.step_arguments(example, config, np.random.default_rng(0))
     # No rotation and the same queries every step: a fixed objective.
     args = (features, hierarchy, jnp.eye(3), data, seed)
     params, opt_state, losses = state.params, state.opt_state, []
@@ -94,7 +95,8 @@ def test_chamfer_step_lowers_the_loss_on_a_tiny_mesh(label, training_meshes):
     assert np.isfinite(losses).all()
     assert losses[-1] < 0.95 * losses[0], losses
     # Validation's loss (every vertex and point, no sampling) agrees in size and also went down.
-    before, after = losses.example_chamfer(state.params, example, config), losses.example_chamfer(params, example, config)
+    before = training_losses.example_chamfer(state.params, example, config)
+    after = training_losses.example_chamfer(params, example, config)
     assert after < before and 0.5 < before / losses[0] < 2.0
 
 

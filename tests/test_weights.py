@@ -8,7 +8,7 @@ import pytest
 from flax import serialization
 
 from jaxdenoise import unet, weights
-from tests.helpers import TINY
+from tests.helpers import TINY, leaves_equal
 
 CONFIG = TINY.replace(frame="principal_axes", filter_blend=2)
 
@@ -18,21 +18,15 @@ def params():
     return unet.init_params(jax.random.key(1), CONFIG)
 
 
-def _same(a, b) -> bool:
-    return (jax.tree_util.tree_structure(a) == jax.tree_util.tree_structure(b)
-            and all(np.array_equal(np.asarray(x), np.asarray(y))
-                    for x, y in zip(jax.tree_util.tree_leaves(a), jax.tree_util.tree_leaves(b))))
-
-
 def test_a_model_file_round_trips_parameters_and_configuration(tmp_path, params):
     path = weights.save_model(tmp_path / "deep" / "m.msgpack", params, CONFIG)
     assert path.is_file() and not path.with_name("m.msgpack.tmp").exists()
     assert not path.read_bytes().startswith(b"\x80")  # not a pickle
     loaded, config = weights.load_model(path)
-    assert config == CONFIG and _same(loaded, params)
+    assert config == CONFIG and leaves_equal(loaded, params)
     assert weights.load(path)[1] == CONFIG  # load() of a path is load_model
     again, _ = weights.model_from_bytes(weights.model_to_bytes(params, CONFIG))
-    assert _same(again, params)
+    assert leaves_equal(again, params)
 
 
 def test_sha256_is_the_hash_of_the_file(tmp_path, params):
@@ -82,9 +76,9 @@ def test_the_bundled_model_loads_by_default_and_matches_its_configuration():
     params, config = bundled
     assert sum(np.size(a) for a in jax.tree_util.tree_leaves(params)) == unet.n_params(config)
     loaded, loaded_config = weights.load()
-    assert loaded_config == config and _same(loaded, params)
+    assert loaded_config == config and leaves_equal(loaded, params)
     resolved, resolved_config = weights.resolve()
-    assert resolved_config == config and _same(resolved, params)
+    assert resolved_config == config and leaves_equal(resolved, params)
 
 
 def test_without_a_bundled_model_load_says_how_to_get_one(monkeypatch, params):
