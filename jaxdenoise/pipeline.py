@@ -84,7 +84,10 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
 
 @partial(jax.jit, static_argnames="config")
 def apply_network(params, features_padded, hierarchy, config, frame_rotation=None):
-    """:func:`jaxdenoise.unet.apply` jitted once per network config and padded shape."""
+    """:func:`jaxdenoise.unet.apply` jitted once per network config and padded shape; for
+    inference, so without ``config.checkpoint``'s recomputation (it saves memory in reverse mode
+    only, and costs tracing and lowering time in every new process)."""
+    config = config.replace(checkpoint=False)
     return unet.apply(params, features_padded, hierarchy, config, frame_rotation=frame_rotation)
 
 

@@ -82,7 +82,7 @@ def _iterate(
     the cluster normals gathered to faces, and ``inv_count [n_cluster]`` is 1 / (real faces per
     cluster), 0 for empty clusters.
     """
-    if iterations == 0:
+    if isinstance(iterations, int) and iterations == 0:
         return x_start
     n_vertex = x_start.shape[0]
 
@@ -106,7 +106,10 @@ def _iterate(
 
     if remat:
         step = jax.checkpoint(step)
-    u, _ = jax.lax.scan(step, jnp.zeros_like(x_start), None, length=iterations)
+    if isinstance(iterations, int):
+        u, _ = jax.lax.scan(step, jnp.zeros_like(x_start), None, length=iterations)
+    else:  # a traced count (forward only): one program serves every count
+        u = jax.lax.fori_loop(0, iterations, lambda _, u: step(u, None)[0], jnp.zeros_like(x_start))
     return x_start + u
 
 
@@ -132,7 +135,7 @@ def update_vertices_padded(
       faces: ``[F_pad, 3]`` int; padding faces should index the padding vertex (the last row).
       normals: ``[F_pad, 3]`` target unit normals (not renormalised here); padding rows ignored.
       face_mask: ``[F_pad]`` bool, True on real faces.
-      iterations: the number of steps (static).
+      iterations: the number of steps: static, or traced (then forward only, no reverse mode).
       remat: recompute each step in the backward pass (``jax.checkpoint``) instead of storing its
         intermediates, so reverse-mode memory is one ``[V_pad, 3]`` carry per iteration.
 
@@ -207,7 +210,9 @@ def multiscale_update_padded(
     return x
 
 
-_update_jit = jax.jit(update_vertices_padded, static_argnames=("iterations", "remat"))
+# The iteration count traced: denoise's update and the refinement's second one (another count,
+# same shapes) then trace, lower and load one program, not two.
+_update_any_count_jit = jax.jit(update_vertices_padded)
 _multiscale_jit = jax.jit(multiscale_update_padded, static_argnames=("iterations", "remat"))
 
 
@@ -256,9 +261,9 @@ def update_vertices(
     """
     padded_vertices, padded_faces, face_mask = pad_mesh(vertices, faces, n_vertex_pad, n_face_pad)
     padded_normals = pad_rows(np.asarray(normals, dtype=np.float64), padded_faces.shape[0])
-    out = _update_jit(
+    out = _update_any_count_jit(
         _float(padded_vertices), jnp.asarray(padded_faces), _float(padded_normals), jnp.asarray(face_mask),
-        iterations=int(iterations),
+        np.int32(iterations),
     )
     return np.asarray(out[: vertices.shape[0]], dtype=np.float64)
 
