@@ -52,10 +52,24 @@ def facet_graph(faces: np.ndarray, kind: str = "extended") -> FacetGraph:
     """
     if kind not in ("extended", "dual"):
         raise ValueError(f"kind must be 'extended' or 'dual', got {kind!r}")
-    incidence = face_vertex_incidence(faces)
+    return _from_shared(_shared_vertices(faces), kind, faces.shape[0])
+
+
+def extended_and_dual(faces: np.ndarray) -> tuple[FacetGraph, FacetGraph]:
+    """``(facet_graph(faces, "extended"), facet_graph(faces, "dual"))`` from one sparse product."""
+    shared = _shared_vertices(faces)
+    return _from_shared(shared.copy(), "extended", faces.shape[0]), _from_shared(shared, "dual", faces.shape[0])
+
+
+def _shared_vertices(faces: np.ndarray) -> sp.csr_matrix:
     # (A A^T)[i, j] counts the vertices faces i and j share: >= 1 for the extended dual, >= 2 for
     # the plain dual; the diagonal (3) gives the self-loops.
-    shared = (incidence @ incidence.T).tocsr()
+    incidence = face_vertex_incidence(faces)
+    return (incidence @ incidence.T).tocsr()
+
+
+def _from_shared(shared: sp.csr_matrix, kind: str, n_face: int) -> FacetGraph:
+    """The graph of ``kind`` from the shared-vertex counts (modified in place)."""
     if kind == "dual":
         rows = np.repeat(np.arange(shared.shape[0]), np.diff(shared.indptr))
         # The diagonal stays even for a face whose three indices are one vertex (a degenerate
@@ -64,7 +78,7 @@ def facet_graph(faces: np.ndarray, kind: str = "extended") -> FacetGraph:
         shared.eliminate_zeros()
     shared.sort_indices()
     receivers = np.repeat(np.arange(shared.shape[0], dtype=np.int32), np.diff(shared.indptr))
-    return FacetGraph(senders=shared.indices.astype(np.int32), receivers=receivers, n_node=faces.shape[0])
+    return FacetGraph(senders=shared.indices.astype(np.int32), receivers=receivers, n_node=n_face)
 
 
 def without_self_loops(graph: FacetGraph) -> FacetGraph:

@@ -32,15 +32,25 @@ def bilateral_normals(
     normals, areas = face_normals_and_areas(vertices, faces)
     centres = face_barycentres(vertices, faces)
     graph = facet_graph(faces, kind="extended") if graph is None else graph
-    s, r = graph.senders.astype(np.int64), graph.receivers.astype(np.int64)
-    distance2 = np.einsum("ij,ij->i", centres[s] - centres[r], centres[s] - centres[r])
+    s, r = graph.senders, graph.receivers
+    # Per-axis 1-D gathers of contiguous columns: faster than gathering [n_edge, 3] rows.
+    distance2 = _squared_distances(np.ascontiguousarray(centres.T), s, r)
     off = s != r
     scale2 = (sigma_spatial * np.sqrt(distance2[off]).mean()) ** 2 if off.any() else 1.0
     fixed = areas[s] * np.exp(-distance2 / (2.0 * scale2))
     for _ in range(int(normal_iterations)):
-        difference2 = np.einsum("ij,ij->i", normals[s] - normals[r], normals[s] - normals[r])
-        weight = fixed * np.exp(-difference2 / (2.0 * sigma_range**2))
-        summed = np.stack([np.bincount(r, weight * normals[s, k], minlength=len(faces)) for k in range(3)], axis=1)
+        columns = np.ascontiguousarray(normals.T)
+        weight = fixed * np.exp(_squared_distances(columns, s, r) * (-1.0 / (2.0 * sigma_range**2)))
+        summed = np.stack([np.bincount(r, weight * column[s], minlength=len(faces)) for column in columns], axis=1)
         length = np.linalg.norm(summed, axis=1, keepdims=True)
         normals = np.divide(summed, length, out=normals.copy(), where=length > 0)
     return normals
+
+
+def _squared_distances(columns: np.ndarray, s: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """``[n_edge]`` |p_s - p_r|^2 for points given as ``columns [3, n]``."""
+    total = np.zeros(s.shape[0])
+    for column in columns:
+        d = column[s] - column[r]
+        total += d * d
+    return total

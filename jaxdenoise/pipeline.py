@@ -79,6 +79,9 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     except OSError:
         return None  # a read-only home: compile in memory as usual
     jax.config.update("jax_compilation_cache_dir", str(chosen))
+    # Every program, not only those that took over a second to compile: on a fast machine the
+    # vertex update compiles in less and would be compiled again in every new process.
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     return chosen
 
 

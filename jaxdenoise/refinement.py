@@ -75,14 +75,16 @@ def refine(vertices: np.ndarray, faces: np.ndarray, sigma_spatial: float = REFIN
     return vertex_update.update_vertices(vertices, faces, normals, iterations=int(vertex_iterations))
 
 
-def flat_share(vertices: np.ndarray, faces: np.ndarray) -> float:
+def flat_share(vertices: np.ndarray, faces: np.ndarray, dual=None) -> float:
     """The share of the pairs of faces that share an edge whose normals differ by less than
     :data:`FLAT_ANGLE`: near 1 for a flat-sided CAD part, near 0 for a finely detailed surface or
-    a noisy one. Degenerate faces (no normal) count as not flat. 0 for a mesh without such pairs."""
+    a noisy one. Degenerate faces (no normal) count as not flat. 0 for a mesh without such pairs.
+    ``dual``: the mesh's dual facet graph, where the caller has it already."""
     vertices = np.asarray(vertices, dtype=np.float64)
     faces = np.asarray(faces)
     mesh.validate(vertices, faces)
-    pairs = facet_graph.without_self_loops(facet_graph.facet_graph(faces, kind="dual"))
+    dual = facet_graph.facet_graph(faces, kind="dual") if dual is None else dual
+    pairs = facet_graph.without_self_loops(dual)
     if pairs.senders.size == 0:
         return 0.0
     normals = mesh.face_normals_and_areas(vertices, faces)[0]
@@ -91,17 +93,21 @@ def flat_share(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(np.mean(angles < FLAT_ANGLE))
 
 
-def adaptive_setting(vertices: np.ndarray, faces: np.ndarray, adaptive: dict = ADAPTIVE) -> dict:
+def adaptive_setting(vertices: np.ndarray, faces: np.ndarray, adaptive: dict = ADAPTIVE, dual=None) -> dict:
     """The setting of :func:`refine` (its keyword arguments; None: no refinement) that the adaptive
     refinement uses for this mesh: ``adaptive["flat"]`` where its :func:`flat_share` is above
-    ``adaptive["threshold"]``, else ``adaptive["general"]``."""
-    return adaptive["flat"] if flat_share(vertices, faces) > adaptive["threshold"] else adaptive["general"]
+    ``adaptive["threshold"]``, else ``adaptive["general"]``. ``dual``: as in :func:`flat_share`."""
+    return adaptive["flat"] if flat_share(vertices, faces, dual) > adaptive["threshold"] else adaptive["general"]
 
 
 def refine_adaptive(vertices: np.ndarray, faces: np.ndarray, graph=None) -> np.ndarray:
     """:func:`refine` at the setting :func:`adaptive_setting` chooses for the mesh ``(vertices,
     faces)``, the mesh after the vertex update; the inputs are not modified."""
-    setting = adaptive_setting(vertices, faces)
+    dual = None
+    if graph is None:  # both graphs from one sparse product, once the mesh is known to be valid
+        mesh.validate(np.asarray(vertices, dtype=np.float64), np.asarray(faces))
+        graph, dual = facet_graph.extended_and_dual(np.asarray(faces))
+    setting = adaptive_setting(vertices, faces, dual=dual)
     if setting is None:  # the benchmark may choose no refinement for one side
         return np.array(vertices, dtype=np.float64)
     return refine(vertices, faces, graph=graph, **setting)
