@@ -5,7 +5,11 @@ the network forward pass (random weights), 60 vertex-update iterations, the bila
 after the update and the two settings of the adaptive one that ``denoise`` runs by default (and
 its flat share), each as the median of warm runs, plus cold compile times; and the peak resident
 memory of a whole ``denoise`` call, measured in a fresh process per mesh so that earlier meshes
-do not inflate it.
+do not inflate it. Then what a user of the bundled model waits for: ``jaxdenoise --help``, a
+whole ``jaxdenoise denoise IN OUT`` process with a warm compilation cache (the first of six runs
+fills a fresh cache folder, the median of the other five is the row), that process's import,
+mesh loading and first ``denoise`` call timed apart (a child with the same cache), and ``denoise``
+with its defaults in a warm process, each stage of it timed apart.
 
     python -m benchmarks.bench_core            # writes benchmarks/results/core.json
     python -m benchmarks.bench_core --quick    # one repeat, the two smaller meshes
@@ -17,17 +21,21 @@ import argparse
 import dataclasses
 import json
 import os
+import statistics
 import subprocess
 import sys
+import tempfile
+import time
+from pathlib import Path
 
 import jax
 import numpy as np
 import trimesh
 
-from benchmarks.common import median_seconds, meshes_or_say_why, timed, write_results
-from jaxdenoise import graph, mesh, refinement, unet, vertex_update
+from benchmarks.common import REPO, median_seconds, meshes_or_say_why, timed, write_results
+from jaxdenoise import graph, mesh, refinement, unet, vertex_update, weights
 from jaxdenoise.features import network_inputs
-from jaxdenoise.pipeline import DenoiseOptions, apply_network
+from jaxdenoise.pipeline import DenoiseOptions, apply_network, denoise, enable_compilation_cache
 
 MESHES = {
     "sharp_sphere": "synthetic/test/original/sharp_sphere.obj",
@@ -37,6 +45,9 @@ MESHES = {
 
 
 SMALL_PATCHES = 20_000
+
+# The meshes of the whole-process rows (the issue's 21k and 100k faces).
+PROCESS_MESHES = ("sharp_sphere", "carter100K")
 
 
 def load(path) -> trimesh.Trimesh:
@@ -115,6 +126,111 @@ def peak_memory_of_denoise(path: str, patch_faces: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def child_env(cache: str) -> dict:
+    """The environment of a child process: this checkout's code, the given compilation cache."""
+    path = os.environ.get("PYTHONPATH")
+    return {**os.environ, "JAXDENOISE_CACHE": cache, "PYTHONPATH": str(REPO) + (os.pathsep + path if path else "")}
+
+
+def process_seconds(command: list[str], env: dict, repeats: int) -> float:
+    """Median wall time of ``repeats`` runs of a whole process (after one run that is not timed,
+    which fills the compilation cache)."""
+    times = []
+    for i in range(repeats + 1):
+        start = time.perf_counter()
+        subprocess.run(command, check=True, env=env, cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        if i:
+            times.append(time.perf_counter() - start)
+    return statistics.median(times)
+
+
+# A new process's own account of where its time goes, the bundled model and the caller's cache.
+PHASES = (
+    "import time; start = time.perf_counter()\n"
+    "import json, sys\n"
+    "from jaxdenoise import io, pipeline, weights\n"
+    "t = time.perf_counter(); phases = {'import': t - start}\n"
+    "m = io.load_mesh(sys.argv[1]); phases['load_mesh'] = time.perf_counter() - t\n"
+    "t = time.perf_counter(); params, config = weights.load(); phases['load_model'] = time.perf_counter() - t\n"
+    "t = time.perf_counter(); pipeline.denoise(m, params, config); phases['first_denoise'] = time.perf_counter() - t\n"
+    "t = time.perf_counter(); pipeline.denoise(m, params, config); phases['second_denoise'] = time.perf_counter() - t\n"
+    "print(json.dumps(phases))\n"
+)
+
+
+def process_phases(path: str, env: dict, repeats: int) -> dict:
+    """Medians over ``repeats`` processes of :data:`PHASES` (the cache already warm)."""
+    runs = []
+    for _ in range(repeats):
+        out = subprocess.run([sys.executable, "-c", PHASES, path], check=True, env=env, cwd=REPO,
+                             capture_output=True, text=True)
+        runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return {key: statistics.median(run[key] for run in runs) for key in runs[0]}
+
+
+def denoise_stages(m: trimesh.Trimesh, params, config) -> dict:
+    """Wall time of each stage of a ``denoise`` call with the default options, run by hand in
+    the order ``denoise`` runs them (one patch: the mesh must fit ``patch_faces``)."""
+    options = DenoiseOptions()
+    out = {}
+    start = time.perf_counter()
+    prepared = mesh.prepare(m)
+    out["prepare"] = (t := time.perf_counter()) - start
+    inputs = network_inputs(prepared.vertices, prepared.faces, options.graph_kind, options.seed)
+    out["network_inputs"] = (t2 := time.perf_counter()) - t
+    predicted = np.asarray(apply_network(params, inputs.features, graph.to_device(inputs.hierarchy), config))
+    out["network"] = (t := time.perf_counter()) - t2
+    normals = np.empty((prepared.n_faces, 3))
+    normals[inputs.order] = predicted[: prepared.n_faces]
+    updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
+    out["vertex_update"] = (t2 := time.perf_counter()) - t
+    setting = refinement.adaptive_setting(updated, prepared.faces)
+    out["refinement_flat_share"] = (t := time.perf_counter()) - t2
+    refined = refinement.refine(updated, prepared.faces, **setting)
+    out["refinement_filter_and_update"] = (t2 := time.perf_counter()) - t
+    prepared.to_trimesh(refined, np.asarray(m.faces))
+    out["to_trimesh"] = time.perf_counter() - t2
+    return out
+
+
+def user_rows(root: Path, names: list[str], repeats: int) -> list[dict]:
+    """The whole-process and bundled-model rows (see the module docstring)."""
+    rows = []
+    params, config = weights.load()
+    enable_compilation_cache()
+    env_help = child_env("off")
+    t_help = process_seconds([sys.executable, "-m", "jaxdenoise", "--help"], env_help, repeats)
+    rows.append({"metric": "help_process", "value": t_help, "unit": "s", "mesh": None, "faces": None,
+                 "what": "python -m jaxdenoise --help, whole process"})
+    for name in names:
+        path = root / MESHES[name]
+        m = load(path)
+        n = len(m.faces)
+
+        def row(metric, value, unit="s", **extra):
+            rows.append({"metric": metric, "value": float(value), "unit": unit, "mesh": name, "faces": n,
+                         "model": "bundled", **extra})
+
+        t_warm, _ = median_seconds(lambda: denoise(m, params, config), repeats=repeats)
+        row("denoise_warm_bundled", t_warm, what="denoise(mesh) with its defaults in a warm process")
+        if n <= DenoiseOptions().patch_faces:
+            stages = [denoise_stages(m, params, config) for _ in range(repeats + 1)][1:]
+            for key in stages[0]:
+                row(f"denoise_stage_{key}", statistics.median(s[key] for s in stages))
+        if name not in PROCESS_MESHES:
+            continue
+        with tempfile.TemporaryDirectory(prefix="jaxdenoise-bench-") as folder:
+            env = child_env(str(Path(folder) / "cache"))
+            out = str(Path(folder) / f"out{path.suffix}")
+            command = [sys.executable, "-m", "jaxdenoise", "denoise", str(path), out]
+            row("denoise_process_warm_cache", process_seconds(command, env, repeats),
+                what="jaxdenoise denoise IN OUT, whole process, compilation cache warm")
+            for key, value in process_phases(str(path), env, repeats).items():
+                row(f"process_{key}", value, what="in a new process, compilation cache warm")
+        print(f"  {name}: " + ", ".join(f"{r['metric']} {r['value']:.3f}" for r in rows if r["mesh"] == name), flush=True)
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="one repeat, the two smaller meshes")
@@ -145,6 +261,7 @@ def main(argv=None):
         for r in rows:
             if r["mesh"] == name:
                 print(f"  {r['metric']:<26} {r['value']:10.3f} {r['unit']}  {r.get('patch_faces', '')}")
+    rows += user_rows(root, names, repeats)
     path = write_results("core", rows, {"repeats": repeats, "options": dataclasses.asdict(DenoiseOptions())})
     print(f"wrote {path}")
     return 0
