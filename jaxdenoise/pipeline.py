@@ -79,12 +79,18 @@ def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | No
     except OSError:
         return None  # a read-only home: compile in memory as usual
     jax.config.update("jax_compilation_cache_dir", str(chosen))
+    # Every program, not only those that took over a second to compile: on a fast machine the
+    # vertex update compiles in less and would be compiled again in every new process.
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     return chosen
 
 
 @partial(jax.jit, static_argnames="config")
 def apply_network(params, features_padded, hierarchy, config, frame_rotation=None):
-    """:func:`jaxdenoise.unet.apply` jitted once per network config and padded shape."""
+    """:func:`jaxdenoise.unet.apply` jitted once per network config and padded shape; for
+    inference, so without ``config.checkpoint``'s recomputation (it saves memory in reverse mode
+    only, and costs tracing and lowering time in every new process)."""
+    config = config.replace(checkpoint=False)
     return unet.apply(params, features_padded, hierarchy, config, frame_rotation=frame_rotation)
 
 
