@@ -23,6 +23,11 @@ DENOISE_ITERATIONS = 15
 
 FRAME_AVERAGING = ("none", "signs")
 
+# Do no harm (jaxdenoise.noise_level): a vertex moves by at most this many estimated standard
+# deviations of the input's noise. On the test meshes' fresh noise the network's displacements
+# stay under it for all but about 1 vertex in 1000 (benchmarks/results/clean.json has the effect).
+NOISE_BOUND = 4.0
+
 
 @dataclass(frozen=True)
 class DenoiseOptions:
@@ -46,6 +51,9 @@ class DenoiseOptions:
         paper): ``"adaptive"`` (bilateral normal filtering and another vertex update, stronger
         on mostly flat meshes), ``"bilateral"`` (one setting for every mesh) or ``"none"``
         (the paper's pipeline).
+      noise_bound: do no harm: each vertex ends at most this many times the input's estimated
+        noise (:func:`jaxdenoise.noise_level.noise_sigma`, from the mesh alone) from where it
+        started, so a clean or nearly clean mesh comes back nearly unchanged; None turns it off.
     """
 
     iterations: int = DENOISE_ITERATIONS
@@ -56,9 +64,14 @@ class DenoiseOptions:
     seed: int = 0
     frame_averaging: str = "none"
     refinement: str = "adaptive"
+    noise_bound: float | None = NOISE_BOUND
 
     def __post_init__(self):
         if self.refinement not in REFINEMENTS:
             raise ValueError(f"refinement must be one of {REFINEMENTS}, got {self.refinement!r}")
         if self.frame_averaging not in FRAME_AVERAGING:
             raise ValueError(f"frame_averaging must be one of {FRAME_AVERAGING}, got {self.frame_averaging!r}")
+        bound = self.noise_bound
+        if bound is not None and (isinstance(bound, bool) or not isinstance(bound, (int, float)) or not bound >= 0
+                                  or bound == float("inf")):
+            raise ValueError(f"noise_bound must be a finite number >= 0 or None, got {bound!r}")

@@ -17,7 +17,8 @@ import jax
 import numpy as np
 import trimesh
 
-from jaxdenoise import facet_graph, features, frame, graph, mesh, patches, refinement, unet, vertex_update, weights
+from jaxdenoise import (facet_graph, features, frame, graph, mesh, noise_level, patches, refinement, unet, vertex_update,
+                        weights)
 from jaxdenoise.options import DENOISE_ITERATIONS, FRAME_AVERAGING, DenoiseOptions
 
 __all__ = ["DENOISE_ITERATIONS", "FRAME_AVERAGING", "DenoiseOptions", "MultiScaleNormals", "apply_network",
@@ -35,7 +36,8 @@ def denoise(
       mesh_in: the noisy mesh; never modified.
       params: network parameters; by default the weights bundled with the package.
       config: the network's configuration; must match ``params`` (default ``UNetConfig()``).
-      options: iterations, patch size, graph kind, seed, frame averaging and refinement.
+      options: iterations, patch size, graph kind, seed, frame averaging, refinement and the
+        noise bound (do no harm).
 
     Returns:
       A new mesh with the caller's faces in the caller's order and the caller's vertex
@@ -57,6 +59,8 @@ def denoise(
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
                                                  iterations=options.iterations)
     vertices = refinement.run(options.refinement, vertices, prepared.faces)
+    if options.noise_bound is not None:  # do no harm: no vertex moves further than the input's noise explains
+        vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound)
     return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces))
 
 
