@@ -30,7 +30,7 @@ import numpy as np
 from benchmarks.common import RESULTS, meshes_or_say_why, result_name, write_results
 from benchmarks.quality_bars import LEVELS, bars, model_and_about, test_seed, tuned_params
 from experiments.evaluation import bars_table
-from jaxdenoise import baselines, mesh, metrics, pipeline, refinement, vertex_update
+from jaxdenoise import baselines, mesh, metrics, noise_level, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset
 
 
@@ -79,6 +79,8 @@ def main(argv=None) -> int:
         flat = refinement.flat_share(vertices, prepared.faces)
         start_refinement = time.perf_counter()
         vertices = refinement.run(options.refinement, vertices, prepared.faces)
+        if options.noise_bound is not None:  # as denoise does: do no harm
+            vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
         seconds = update_seconds + time.perf_counter() - start_refinement
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
@@ -116,7 +118,8 @@ def main(argv=None) -> int:
 
     rows += bars(rows, names)
     extra = {**about, "network": config.to_dict(), "draws": args.draws, "iterations": options.iterations,
-             "frame_averaging": options.frame_averaging, "refinement": options.refinement}
+             "frame_averaging": options.frame_averaging, "refinement": options.refinement,
+             "noise_bound": options.noise_bound}
     path = write_results(args.name, rows, extra)
     (RESULTS / f"{args.name}.md").write_text(markdown(
         rows, f"{described}; {options.iterations} vertex-update iterations, frame averaging {options.frame_averaging}"
