@@ -1,7 +1,8 @@
 """From a ``trimesh.Trimesh`` to a denoised one: the whole pipeline in one place.
 
     prepare (validate, merge, normalise) -> features (Morton order, Graclus hierarchy, padding)
-         -> jit U-Net (per patch on large meshes) -> vertex update -> refinement -> caller's frame
+         -> jit U-Net (per patch on large meshes) -> vertex update -> refinement
+         -> noise bound (do no harm) -> caller's frame
 
 Numpy does everything whose sizes depend on the data; JAX sees padded, bucketed shapes only.
 """
