@@ -24,8 +24,9 @@ DENOISE_ITERATIONS = 15
 FRAME_AVERAGING = ("none", "signs")
 
 # Do no harm (jaxdenoise.noise_level): a vertex moves by at most this many estimated standard
-# deviations of the input's noise. On the test meshes' fresh noise the network's displacements
-# stay under it for all but about 1 vertex in 1000 (benchmarks/results/clean.json has the effect).
+# deviations of the input's noise. The smallest of the multiples tried that leaves the results on
+# noisy training meshes as they are (python -m benchmarks.bench_noise_bound, noise_bound.json);
+# what it does to clean meshes: benchmarks/results/clean.json.
 NOISE_BOUND = 4.0
 
 
