@@ -27,6 +27,7 @@ _EXPORTS = {
     "load_mesh": "io",
     "save_mesh": "io",
     "MeshError": "mesh",
+    "MeshWarning": "mesh",
     "PreparedMesh": "mesh",
     "prepare": "mesh",
     "UNetConfig": "unet",

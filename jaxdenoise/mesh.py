@@ -10,19 +10,32 @@ numbering exactly.
 
 from __future__ import annotations
 
+import dataclasses
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 
 class MeshError(ValueError):
     """A mesh that jaxdenoise cannot process; the message names the problem and the counts."""
 
 
+class MeshWarning(UserWarning):
+    """A mesh, or a part of one, that jaxdenoise returns as it is rather than risk damaging it."""
+
+
 # Faces whose area is below this fraction of the squared bounding-box diagonal have no usable
 # normal (a float64 cross product of coordinates of order 1 is exact to about 1e-16).
 DEGENERATE_AREA = 1e-14
+
+# The network coarsens three levels, each merging up to four nodes of the level above (two Graclus
+# steps), so a coarsest node stands for up to 16 faces. A connected part with fewer faces than four
+# coarsest nodes gives the network no context to tell noise from shape: it is left as it is.
+MIN_COMPONENT_FACES = 64
 
 
 @dataclass(frozen=True)
@@ -36,6 +49,8 @@ class PreparedMesh:
       centre: ``[3]`` the caller-frame point that maps to the origin.
       scale: the caller-frame length that maps to 1 (the bounding-box diagonal).
       degenerate: ``[n_face]`` bool, faces of (near) zero area, whose normal is undefined.
+      still: ``[n_vertex]`` bool, merged vertices that must come back exactly as they were: on no
+        face, or in a connected part too small for the network (:data:`MIN_COMPONENT_FACES`).
     """
 
     vertices: np.ndarray
@@ -44,6 +59,7 @@ class PreparedMesh:
     centre: np.ndarray
     scale: float
     degenerate: np.ndarray
+    still: np.ndarray | None = None
 
     @property
     def n_faces(self) -> int:
@@ -54,11 +70,34 @@ class PreparedMesh:
         vertices = np.asarray(vertices, dtype=np.float64)
         return vertices[self.original_to_merged] * self.scale + self.centre
 
-    def to_trimesh(self, vertices: np.ndarray, original_faces: np.ndarray) -> trimesh.Trimesh:
-        """A new caller-frame mesh with ``original_faces`` (the caller's faces, same order)."""
-        return trimesh.Trimesh(
-            vertices=self.to_caller_frame(vertices), faces=np.array(original_faces), process=False
-        )
+    def without_repeated_faces(self) -> "PreparedMesh":
+        """This mesh with each face once, the first of its copies (:func:`repeated_faces`); the rest
+        (vertices, numbering, frame) is shared, so results map back to the caller as before. A copy
+        adds nothing, yet would crowd the network's neighbourhoods with a second (possibly
+        reversed) normal at the same place. The vertex update ignores copies anyway."""
+        keep = ~repeated_faces(self.faces)
+        if keep.all():
+            return self
+        return dataclasses.replace(self, faces=self.faces[keep], degenerate=self.degenerate[keep])
+
+    @property
+    def too_small(self) -> bool:
+        """True where no vertex may move: the whole mesh is too small for the network."""
+        return self.still is not None and bool(self.still.all())
+
+    def to_trimesh(
+        self, vertices: np.ndarray, original_faces: np.ndarray, original_vertices: np.ndarray | None = None
+    ) -> trimesh.Trimesh:
+        """A new caller-frame mesh with ``original_faces`` (the caller's faces, same order).
+
+        With ``original_vertices`` (the caller's), the :attr:`still` vertices take them back
+        exactly, without the rounding of the normalisation and its inverse.
+        """
+        out = self.to_caller_frame(vertices)
+        if original_vertices is not None and self.still is not None:
+            keep = self.still[self.original_to_merged]
+            out[keep] = np.asarray(original_vertices, dtype=np.float64)[keep]
+        return trimesh.Trimesh(vertices=out, faces=np.array(original_faces), process=False)
 
 
 def face_normals_and_areas(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -80,6 +119,66 @@ def normal_angles(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     cosine = np.einsum("ij,ij->i", a, b)
     degenerate = ~(np.any(a != 0, axis=1) & np.any(b != 0, axis=1))
     return np.where(degenerate, 90.0, np.degrees(np.arctan2(sine, cosine)))
+
+
+def degenerate_faces(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """``[n_face]`` bool: faces with a repeated vertex index or an area at most
+    :data:`DEGENERATE_AREA` x the squared bounding-box diagonal of the vertices faces use."""
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 2] == faces[:, 0])
+    used = vertices[np.unique(faces)]
+    diagonal2 = float(np.sum((used.max(axis=0) - used.min(axis=0)) ** 2)) if len(used) else 0.0
+    return repeated | (face_normals_and_areas(vertices, faces)[1] <= DEGENERATE_AREA * diagonal2)
+
+
+def repeated_faces(faces: np.ndarray) -> np.ndarray:
+    """``[n_face]`` bool: faces on the same three vertices as an earlier face (either winding)."""
+    corners = np.sort(faces, axis=1)
+    order = np.lexsort(corners.T[::-1])  # stable: among equal rows the earliest comes first
+    ranked = corners[order]
+    same = np.zeros(len(faces), dtype=bool)
+    same[1:] = (ranked[1:] == ranked[:-1]).all(axis=1)
+    out = np.zeros(len(faces), dtype=bool)
+    out[order] = same
+    return out
+
+
+def update_roles(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How each face takes part in the vertex update: ``(active [n_face], held [n_face])`` bool.
+
+    Inactive: faces with no normal of their own (:func:`degenerate_faces`), whose plane would
+    still pull their vertices, and copies of an earlier face (:func:`repeated_faces`), which would
+    count twice. Their vertices are placed by the other faces, or stay put if they have none.
+    Held: active faces on an edge that more than two active faces share (a fin, a non-manifold
+    junction). Their neighbourhood is not a surface, so a normal predicted or filtered from it
+    is unreliable (a fin is taken for noise and folded down); they keep their own plane.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    active = ~(degenerate_faces(vertices, faces) | repeated_faces(faces))
+    held = np.zeros(len(faces), dtype=bool)
+    ids = np.flatnonzero(active)
+    if ids.size:
+        edges = np.concatenate([faces[ids][:, [0, 1]], faces[ids][:, [1, 2]], faces[ids][:, [2, 0]]])
+        keys = edges.min(axis=1) * (int(faces.max()) + 1) + edges.max(axis=1)
+        _, inverse, counts = np.unique(keys, return_inverse=True, return_counts=True)
+        crowded = (counts[inverse.reshape(-1)] > 2).reshape(3, -1).any(axis=0)
+        held[ids[crowded]] = True
+    return active, held
+
+
+def small_component_vertices(n_vertex: int, faces: np.ndarray, active: np.ndarray,
+                             min_faces: int = MIN_COMPONENT_FACES) -> np.ndarray:
+    """``[n_vertex]`` bool: vertices of connected parts (faces joined through shared vertices)
+    with fewer than ``min_faces`` active faces, and vertices on no face."""
+    faces = np.asarray(faces, dtype=np.int64)
+    rows = np.repeat(np.arange(len(faces)), 3)
+    incidence = coo_matrix((np.ones(rows.size), (rows, faces.reshape(-1))), shape=(len(faces), n_vertex)).tocsr()
+    # Vertices joined through a shared face: the components of incidence^T incidence.
+    _, label = connected_components(incidence.T @ incidence, directed=False)
+    face_label = label[faces[:, 0]]
+    size = np.bincount(face_label[active], minlength=label.max() + 1)
+    used = np.zeros(n_vertex, dtype=bool)
+    used[faces.reshape(-1)] = True
+    return (size[label] < min_faces) | ~used
 
 
 def face_barycentres(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -176,7 +275,8 @@ def prepare(mesh: trimesh.Trimesh) -> PreparedMesh:
     Raises :class:`MeshError` (a ``ValueError``) naming the problem and the count for: not a
     ``trimesh.Trimesh``, no faces, faces indexing missing vertices, non-finite coordinates, and
     all vertices at one point. Zero-area faces are handled (real scans have a few): they are
-    flagged in ``degenerate`` and take their input normal from their neighbours.
+    flagged in ``degenerate`` and take their input normal from their neighbours. Connected parts
+    too small for the network are flagged in ``still``, with a :class:`MeshWarning`.
     """
     vertices, faces = _as_arrays(mesh)
     validate(vertices, faces)
@@ -190,6 +290,9 @@ def prepare(mesh: trimesh.Trimesh) -> PreparedMesh:
         raise MeshError(f"all {len(used)} vertices used by faces lie at one point")
     normalised = (merged_vertices - centre) / scale
     _, areas = face_normals_and_areas(normalised, merged_faces)
+    active, _ = update_roles(normalised, merged_faces)
+    still = small_component_vertices(len(normalised), merged_faces, active)
+    _warn_small(still, merged_faces, active)
     return PreparedMesh(
         vertices=normalised,
         faces=merged_faces,
@@ -197,7 +300,18 @@ def prepare(mesh: trimesh.Trimesh) -> PreparedMesh:
         centre=centre,
         scale=scale,
         degenerate=areas <= DEGENERATE_AREA,
+        still=still,
     )
+
+
+def _warn_small(still: np.ndarray, faces: np.ndarray, active: np.ndarray) -> None:
+    small = still[faces[:, 0]]
+    if small.all():
+        warnings.warn(f"the mesh has {int(active.sum())} usable faces, fewer than the network needs per connected "
+                      f"part ({MIN_COMPONENT_FACES}); it is returned unchanged", MeshWarning, stacklevel=3)
+    elif small.any():
+        warnings.warn(f"{int(small.sum())} of {len(faces)} faces lie in connected parts of fewer than "
+                      f"{MIN_COMPONENT_FACES} usable faces; those parts are returned unchanged", MeshWarning, stacklevel=3)
 
 
 def filled_face_normals(

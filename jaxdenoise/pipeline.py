@@ -46,7 +46,10 @@ def denoise(
     """
     params, config = weights.resolve(params, config)
     options = DenoiseOptions() if options is None else options
-    prepared = mesh.prepare(mesh_in)
+    # Each face once: copies add nothing and would crowd the network's neighbourhoods.
+    prepared = mesh.prepare(mesh_in).without_repeated_faces()
+    if prepared.too_small:  # prepare warned (MeshWarning): no part is large enough for the network
+        return trimesh.Trimesh(np.array(mesh_in.vertices, dtype=np.float64), np.array(mesh_in.faces), process=False)
     enable_compilation_cache()
     if config.multi_scale:  # paper 6.5: every level's normals, the coarsest first
         levels = predict_multiscale(prepared, params, config, options)
@@ -57,7 +60,8 @@ def denoise(
         vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
                                                  iterations=options.iterations)
     vertices = refinement.run(options.refinement, vertices, prepared.faces)
-    return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces))
+    # Vertices on no face and in parts too small for the network come back exactly as they were.
+    return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces), np.asarray(mesh_in.vertices))
 
 
 def enable_compilation_cache(path: str | os.PathLike | None = None) -> Path | None:

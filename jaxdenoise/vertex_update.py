@@ -33,6 +33,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxdenoise import mesh
 from jaxdenoise.graph import bucket_size, pad_rows
 from jaxdenoise.options import PAPER_ITERATIONS as DEFAULT_ITERATIONS
 from jaxdenoise.options import PAPER_MULTISCALE_ITERATIONS as DEFAULT_MULTISCALE_ITERATIONS
@@ -253,14 +254,29 @@ def update_vertices(
     Returns:
       ``[n_vertex, 3]`` float64 positions (computed in the default JAX float, float32 unless x64
       is enabled). The inputs are not modified.
+
+    Faces with no normal of their own and repeated faces take no part, and faces on an edge of
+    more than two faces keep their own plane (:func:`jaxdenoise.mesh.update_roles`).
     """
     padded_vertices, padded_faces, face_mask = pad_mesh(vertices, faces, n_vertex_pad, n_face_pad)
-    padded_normals = pad_rows(np.asarray(normals, dtype=np.float64), padded_faces.shape[0])
+    normals, active = _roles(vertices, faces, normals)
+    face_mask[: len(active)] &= active
+    padded_normals = pad_rows(normals, padded_faces.shape[0])
     out = _update_jit(
         _float(padded_vertices), jnp.asarray(padded_faces), _float(padded_normals), jnp.asarray(face_mask),
         iterations=int(iterations),
     )
     return np.asarray(out[: vertices.shape[0]], dtype=np.float64)
+
+
+def _roles(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(normals [n_face, 3] float64 with held faces' replaced by their own, active [n_face])``."""
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    normals = np.asarray(normals, dtype=np.float64)
+    active, held = mesh.update_roles(vertices, faces)
+    if held.any():
+        normals = np.where(held[:, None], mesh.face_normals_and_areas(vertices, faces)[0], normals)
+    return normals, active
 
 
 def multiscale_update(
@@ -285,6 +301,10 @@ def multiscale_update(
     if len(clusters_per_level) != n_levels - 1:
         raise ValueError(f"{n_levels} levels need {n_levels - 1} cluster maps, got {len(clusters_per_level)}")
     padded_vertices, padded_faces, face_mask = pad_mesh(vertices, faces)
+    # Cluster normals are means over many faces; only the faces' own roles apply here.
+    normals_per_level = list(normals_per_level)
+    normals_per_level[0], active = _roles(vertices, faces, normals_per_level[0])
+    face_mask[: len(active)] &= active
     sizes = [padded_faces.shape[0]] + [bucket_size(normals.shape[0]) for normals in normals_per_level[1:]]
     padded_normals = [_float(pad_rows(np.asarray(n, dtype=np.float64), size)) for n, size in zip(normals_per_level, sizes)]
     padded_clusters = []
