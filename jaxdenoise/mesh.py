@@ -1,4 +1,4 @@
-"""Mesh preparation: validation, vertex merging and normalisation (numpy only, no JAX).
+"""Mesh preparation: validation, vertex merging, normalisation and the roles of faces (numpy and scipy, no JAX).
 
 Conventions: vertices are float64 ``[n_vertex, 3]``, faces are int64 ``[n_face, 3]`` with
 counter-clockwise winding seen from outside, so ``cross(v1 - v0, v2 - v0)`` points outwards.
