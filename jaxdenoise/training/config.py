@@ -39,6 +39,10 @@ class TrainConfig:
         instead of the one the third moments pick. The network then learns every sign choice
         of a shape, which ``DenoiseOptions(frame_averaging="signs")`` averages over; without
         it, it sees each training shape in one sign choice only, and is worse in the others.
+      batch: patches per step (:mod:`jaxdenoise.training.batch`): concatenated into one disjoint
+        graph per device, the loss the mean angle over all their sampled faces. 1 (the default)
+        is the single-example step, unchanged. Over several devices or processes the batch is
+        split into one equal group per device (:mod:`jaxdenoise.training.distributed`).
       pool_size: examples kept ready (see the module docstring).
       refresh_every: steps between two rebuilt pool slots.
       accumulate: examples whose gradients are averaged into one Adam update
@@ -95,6 +99,7 @@ class TrainConfig:
     levels: tuple[str, ...] = ("n1", "n2", "n3")
     real_noisy_fraction: float = 0.5
     noise_kind: str = "normal"
+    batch: int = 1
     pool_size: int = 8
     refresh_every: int = 1
     accumulate: int = 1
@@ -125,6 +130,15 @@ class TrainConfig:
                              f"got {self.network.frame!r}")
         if self.frame_sign_flips and self.unregistered:
             raise ValueError("frame_sign_flips is implemented for the angle loss only")
+        if isinstance(self.batch, bool) or not isinstance(self.batch, numbers.Integral) or self.batch < 1:
+            raise ValueError(f"batch must be a whole number of patches >= 1, got {self.batch!r}")
+        if self.batch > 1 and self.unregistered:
+            raise ValueError(f"batch={self.batch}: batches are implemented for loss='angle' only, got {self.loss!r}")
+        if self.batch > 1 and self.network.blend_bilateral:
+            # Its spacing is a mean over the whole graph, which a batch would share between patches.
+            raise ValueError(f"batch={self.batch} with network.blend_bilateral={self.network.blend_bilateral}: the "
+                             f"bilateral blend's spacing is a mean over the whole graph, so patches of one batch "
+                             f"would change each other's result; use batch=1")
         if self.accumulate < 1:
             raise ValueError(f"accumulate must be at least 1 example per update, got {self.accumulate}")
         if self.chamfer_target not in ("surface", "vertices"):
