@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from experiments import evaluation
-from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments
+from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments, distribution_from_arguments
 from jaxdenoise import pipeline, procedural, training, weights
 
 
@@ -47,7 +47,8 @@ def load_data(config: ExperimentConfig) -> tuple[list, list]:
     return train_meshes, test
 
 
-def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: bool = True) -> dict:
+def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: bool = True,
+                       distribution: training.distributed.Distribution | None = None) -> dict:
     """Trains (resuming a checkpoint in ``workdir``), evaluates, writes the report; returns its summary.
 
     With ``evaluate=False`` it stops after training (and writing ``model.msgpack``)."""
@@ -59,9 +60,11 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
     fit, held_back = training.split_validation(train_meshes, config.validation_meshes, config.train.seed)
     print(f"training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
           f"testing on {len(test)} meshes", flush=True)
-    result = training.train(config.train, fit, held_back, workdir)
-    weights.save_model(workdir / "model.msgpack", result.params, config.train.network)
+    result = training.train(config.train, fit, held_back, workdir, distribution=distribution)
     train_seconds = time.perf_counter() - start
+    if not training.distributed.is_writer():  # process 0 alone writes the model and evaluates
+        return {"train_seconds": train_seconds, "history": result.history}
+    weights.save_model(workdir / "model.msgpack", result.params, config.train.network)
     if not evaluate:
         return {"train_seconds": train_seconds, "history": result.history}
 
@@ -86,7 +89,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
     return {"summary": summary, "rows": rows, "paths": paths, **meta}
 
 
-def parse_args(argv=None) -> tuple[ExperimentConfig, Path, bool]:
+def parse_args(argv=None) -> tuple[ExperimentConfig, Path, bool, training.distributed.Distribution]:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     add_common_arguments(parser, workdir="runs/synthetic")
     parser.add_argument("--patch-faces", type=int)
@@ -102,13 +105,14 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path, bool]:
         config = config.replace_train(**overrides)
     if args.baselines is not None:
         config = config.replace(baselines=tuple(args.baselines))
-    return config, Path(args.workdir), args.train_only
+    return config, Path(args.workdir), args.train_only, distribution_from_arguments(args)
 
 
 def main(argv=None) -> int:
-    config, workdir, train_only = parse_args(argv)
+    config, workdir, train_only, distribution = parse_args(argv)
+    training.distributed.initialize(distribution)  # before JAX starts
     print(json.dumps(training.config_to_dict(config)), flush=True)
-    train_and_evaluate(config, workdir, evaluate=not train_only)
+    train_and_evaluate(config, workdir, evaluate=not train_only, distribution=distribution)
     return 0
 
 

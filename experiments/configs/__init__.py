@@ -157,6 +157,12 @@ def add_common_arguments(parser, workdir: str, config: str = "default") -> None:
     parser.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                         help="change any field of the configuration, e.g. train.steps=100 or "
                              "train.network.frame=none (repeatable)")
+    group = parser.add_argument_group("devices and hosts (training)")
+    group.add_argument("--devices", type=int, help="local devices per process (default: all of them when "
+                                                   "train.batch > 1, which must divide over them; one for batch 1)")
+    group.add_argument("--coordinator", metavar="HOST:PORT", help="process 0's address, for several processes")
+    group.add_argument("--num-processes", type=int, default=1, help="processes taking part (default: 1)")
+    group.add_argument("--process-id", type=int, default=0, help="this process's number, 0 to N-1 (default: 0)")
 
 
 def config_from_arguments(args) -> ExperimentConfig:
@@ -173,3 +179,12 @@ def config_from_arguments(args) -> ExperimentConfig:
     for assignment in args.set:
         config = override(config, assignment)
     return config
+
+
+def distribution_from_arguments(args):
+    """The :class:`jaxdenoise.training.distributed.Distribution` of ``--devices``, ``--coordinator``,
+    ``--num-processes`` and ``--process-id``."""
+    from jaxdenoise.training.distributed import Distribution
+
+    return Distribution(devices=args.devices, coordinator=args.coordinator, num_processes=args.num_processes,
+                        process_id=args.process_id)

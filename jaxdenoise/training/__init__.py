@@ -5,6 +5,8 @@
     losses.py      the angle and Chamfer losses, the optimiser and the jitted steps
     checkpoint.py  the whole state of a run, saved and resumed exactly
     loop.py        train(): the loop, validation and checkpoints
+    batch.py       batches of patches as one disjoint padded graph per device
+    distributed.py data parallelism over devices, several processes (jax.distributed)
 
 This package may use the product modules; the product never imports it.
 """
@@ -13,6 +15,7 @@ from jaxdenoise.training.checkpoint import TrainState, load_network, read_saved_
 from jaxdenoise.training.config import LOSSES, TrainConfig, config_from_dict, config_to_dict
 from jaxdenoise.training.examples import (Example, TrainingMesh, load_cnr_meshes, make_example, manifest_categories,
                                           split_validation, training_mesh)
+from jaxdenoise.training import distributed
 from jaxdenoise.training.loop import TrainResult, train
 
 __all__ = [
