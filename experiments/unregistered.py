@@ -208,6 +208,9 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path, dict]:
     if args.chamfer_start not in ("standard", "scratch") and not Path(args.chamfer_start).is_file():
         parser.error(f"--chamfer-start: {args.chamfer_start!r} is neither 'standard', 'scratch' nor an existing "
                      "checkpoint or model file")
+    if args.devices not in (None, 1) or args.num_processes != 1:  # the Chamfer losses have no batches
+        parser.error("experiments.unregistered trains on one device of one process: its Chamfer losses take "
+                     "one example per step (train.batch 1)")
     config = config_from_arguments(args)
     if args.multiscale_iterations:
         if len(args.multiscale_iterations) != 1:

@@ -99,6 +99,13 @@ def test_two_processes_finish_agree_and_refuse_mismatched_configurations(tmp_pat
     assert first["params"] == second["params"]
     assert "configuration hashes differ" in first["refused"] and "configuration hashes differ" in second["refused"]
     assert (tmp_path / "checkpoint.msgpack").is_file()
+    # The run continues on one process (and its two devices) from process 0's checkpoint.
+    resumed = _result(_run(f"""
+        log = io.StringIO()
+        result = train(CONFIG.replace(steps=4), MESHES, workdir="{tmp_path}", stream=log, distribution=Distribution())
+        print(json.dumps({{"log": log.getvalue(), "steps": result.state.step, "history": len(result.history)}}))
+    """, {"XLA_FLAGS": "--xla_force_host_platform_device_count=2"}))
+    assert "at step 3" in resumed["log"] and resumed["steps"] == 4 and resumed["history"] == 4
 
 
 def test_an_unreachable_coordinator_is_a_clear_error_within_its_timeout():

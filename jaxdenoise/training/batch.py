@@ -206,7 +206,8 @@ def group_loss_parts(params, group: Group, network: unet.UNetConfig, sign_flips:
 
 def batch_loss(params, groups: Group, network: unet.UNetConfig, sign_flips: bool = False):
     """The mean angle over every sampled face of every group (``groups``: :class:`Group` arrays
-    stacked on a leading group axis, the axis a data-parallel step shards over devices)."""
+    stacked on a leading axis), in one program on one device. The data-parallel step computes the
+    same mean with one group per device (:mod:`jaxdenoise.training.distributed`)."""
     sums, counts = jax.vmap(lambda g: group_loss_parts(params, g, network, sign_flips))(groups)
     return jnp.sum(sums) / jnp.maximum(jnp.sum(counts), 1.0)
 

@@ -4,7 +4,7 @@ through ``jax.distributed``.
 A step's batch (:attr:`TrainConfig.batch` patches) is split into one group per device
 (:mod:`jaxdenoise.training.batch`); the groups are stacked on a leading axis that a
 ``NamedSharding`` over the mesh's ``data`` axis places one per device, parameters and optimiser
-state are replicated, and the compiler reduces the gradients across devices. With several
+state are replicated, and JAX reduces the gradients across devices (see :func:`_batch_step`). With several
 processes, each builds the groups of its own devices from its share of the training meshes; the
 padded sizes of a step are agreed between processes first, so that all run one program.
 
@@ -13,7 +13,6 @@ padded sizes of a step are agreed between processes first, so that all run one p
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import socket
@@ -22,12 +21,13 @@ from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import optax
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from jaxdenoise import unet
-from jaxdenoise.training.batch import Group, batch_loss
+from jaxdenoise.training.batch import Group, group_loss_parts
 from jaxdenoise.training.config import TrainConfig, config_to_dict
 
 AXIS = "data"
@@ -190,8 +190,8 @@ class DataParallel:
         self.patches_per_group = check_batch(config, self.n_devices)
         self.replicated = NamedSharding(self.mesh, PartitionSpec())
         self.split = NamedSharding(self.mesh, PartitionSpec(AXIS))
-        self.step: Callable = _batch_step(optimizer, config.network, config.frame_sign_flips, self.replicated,
-                                          self.split)
+        self.step: Callable = _batch_step(optimizer, config.network, config.frame_sign_flips, self.mesh,
+                                          self.replicated, self.split)
 
     def replicate(self, tree):
         """Host arrays (the same on every process) as arrays replicated over the mesh."""
@@ -214,10 +214,26 @@ def host(tree):
                                   else np.asarray(a), tree)
 
 
-@functools.lru_cache(maxsize=8)
-def _batch_step(optimizer, network: unet.UNetConfig, sign_flips: bool, replicated, split) -> Callable:
+def _batch_step(optimizer, network: unet.UNetConfig, sign_flips: bool, mesh: Mesh, replicated, split) -> Callable:
+    """The jitted step. Each device computes its own group's loss parts as one plain program
+    (``shard_map``: a ``vmap`` over the group axis would turn every gather and segment sum into
+    a batched one), the parts are summed over ``data``, and the gradient of the replicated
+    parameters comes back summed over the devices by the transpose of that sum."""
+
+    def local(params, groups: Group):
+        group = jax.tree_util.tree_map(lambda a: a[0], groups)  # one group per device
+        total, count = group_loss_parts(params, group, network, sign_flips)
+        return jax.lax.psum(total, AXIS), jax.lax.psum(count, AXIS)
+
+    parts = jax.shard_map(local, mesh=mesh, in_specs=(PartitionSpec(), PartitionSpec(AXIS)),
+                          out_specs=(PartitionSpec(), PartitionSpec()))
+
+    def loss_of(params, groups):
+        total, count = parts(params, groups)
+        return total / jnp.maximum(count, 1.0)
+
     def step(params, opt_state, groups: Group):
-        loss, grads = jax.value_and_grad(batch_loss)(params, groups, network, sign_flips)
+        loss, grads = jax.value_and_grad(loss_of)(params, groups)
         updates, opt_state = optimizer.update(grads, opt_state, params)
         return optax.apply_updates(params, updates), opt_state, loss
 
