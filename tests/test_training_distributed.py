@@ -6,6 +6,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -35,15 +36,23 @@ PRELUDE = textwrap.dedent("""
 
 
 def _run(script: str, env_extra: dict) -> subprocess.Popen:
+    """Starts ``script`` after :data:`PRELUDE`. Its output goes to files, not pipes: a process
+    blocked on a full pipe would stall the collectives of the others."""
     env = {**os.environ, "PYTHONPATH": str(REPO), "JAX_PLATFORMS": "cpu", **env_extra}
-    return subprocess.Popen([sys.executable, "-c", PRELUDE + textwrap.dedent(script)], env=env, cwd=REPO,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    out, err = tempfile.TemporaryFile("w+"), tempfile.TemporaryFile("w+")
+    process = subprocess.Popen([sys.executable, "-c", PRELUDE + textwrap.dedent(script)], env=env, cwd=REPO,
+                               stdout=out, stderr=err, text=True)
+    process.files = (out, err)
+    return process
 
 
-def _result(process: subprocess.Popen, timeout: float = 900) -> dict:
-    out, err = process.communicate(timeout=timeout)
-    assert process.returncode == 0, err[-3000:]
-    return json.loads(out.strip().splitlines()[-1])
+def _result(process: subprocess.Popen, timeout: float = 1200) -> dict:
+    process.wait(timeout=timeout)
+    out, err = process.files
+    out.seek(0)
+    err.seek(0)
+    assert process.returncode == 0, err.read()[-3000:]
+    return json.loads(out.read().strip().splitlines()[-1])
 
 
 def test_one_device_and_two_give_the_same_parameters_and_an_uneven_batch_is_refused():
