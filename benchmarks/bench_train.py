@@ -21,6 +21,7 @@ benchmarks/results/NAME.json (``--name``, default train). Skips (exit 0, no file
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 
@@ -149,7 +150,7 @@ def batched_rows(m, mesh_name: str, args) -> list[dict]:
             common = {"mesh": mesh_name, "faces": sum(e.n_faces for e in examples), "patch_faces": args.batch_patch_faces,
                       "sampled_faces_per_patch": args.batch_sampled, "batch": batch, "devices": n_devices,
                       "backend": backend, "device_kind": jax.local_devices()[0].device_kind,
-                      "nodes_padded_per_device": sizes[0][0]}
+                      "nodes_padded_per_device": sizes[0][0], "xla_flags": os.environ.get("XLA_FLAGS", "")}
             if backend == "cpu" and n_devices > 1:
                 common["note"] = ("forced host devices share the same CPU cores: a correctness check of the "
                                   "data-parallel program, not a speed claim")
