@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 from jaxopt import implicit_diff, linear_solve
 
-from jaxdenoise.vertex_update import _face_means, _inv_valence
+from jaxdenoise.vertex_update import face_means, inverse_valence
 
 DEFAULT_STRENGTH = 1.0 / 120.0
 DEFAULT_MAXITER = 200
@@ -38,7 +38,7 @@ DEFAULT_TOL = 1e-6
 
 def energy(x: jnp.ndarray, faces: jnp.ndarray, normals: jnp.ndarray) -> jnp.ndarray:
     """Eq. 5 on padded arrays (``normals`` zero on padding faces, so they add nothing)."""
-    offsets = x[faces] - _face_means(x, faces)[:, None, :]  # [F, 3 corners, 3]
+    offsets = x[faces] - face_means(x, faces)[:, None, :]  # [F, 3 corners, 3]
     along = jnp.einsum("fcd,fd->fc", offsets, normals)
     return 3.0 * jnp.sum(along * along)
 
@@ -64,7 +64,7 @@ def implicit_update_padded(
     ``tol`` static.
     """
     normals = jnp.where(face_mask[:, None], normals, 0.0).astype(vertices.dtype)
-    inv_valence = _inv_valence(faces, face_mask, vertices.shape[0], vertices.dtype)
+    inv_valence = inverse_valence(faces, face_mask, vertices.shape[0], vertices.dtype)
     # The proximal weight of each vertex is its valence; a vertex of no real face gets a
     # coefficient of 1 (2 * strength * weight), which pins it at x0.
     weight = jnp.where(inv_valence > 0, 1.0 / jnp.where(inv_valence > 0, inv_valence, 1.0), 1.0 / (2.0 * strength))

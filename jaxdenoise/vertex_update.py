@@ -52,7 +52,8 @@ def _scatter_faces(values: jnp.ndarray, faces: jnp.ndarray, n_vertex: int) -> jn
 
 # XLA:CPU reduces a size-3 axis (mean over corners, dot of 3-vectors) several times slower than
 # it adds three slices (python -m benchmarks.bench_vertex_update), hence these.
-def _face_means(x: jnp.ndarray, faces: jnp.ndarray) -> jnp.ndarray:
+def face_means(x: jnp.ndarray, faces: jnp.ndarray) -> jnp.ndarray:
+    """``[F, 3]`` barycentres of the faces ``[F, 3]`` of positions ``x [V, 3]`` (padded arrays)."""
     corners = x[faces]
     return (corners[:, 0] + corners[:, 1] + corners[:, 2]) * (1.0 / 3.0)
 
@@ -88,7 +89,7 @@ def _iterate(
     n_vertex = x_start.shape[0]
 
     def barycentres(x):
-        c = _face_means(x, faces)
+        c = face_means(x, faces)
         return c if cluster is None else _cluster_mean(c, cluster, inv_count)
 
     # M_i = sum_k n_k n_k^T, fixed for the whole run.
@@ -114,7 +115,7 @@ def _iterate(
     return x_start + u
 
 
-def _inv_valence(faces: jnp.ndarray, face_mask: jnp.ndarray, n_vertex: int, dtype) -> jnp.ndarray:
+def inverse_valence(faces: jnp.ndarray, face_mask: jnp.ndarray, n_vertex: int, dtype) -> jnp.ndarray:
     """``[n_vertex]`` 1 / |F_v(i)| over real faces, 0 where a vertex has none (it never moves)."""
     weight = jnp.broadcast_to(face_mask[:, None, None], faces.shape + (1,)).astype(dtype)
     valence = _scatter_corners(weight, faces, n_vertex)[:, 0]
@@ -144,7 +145,7 @@ def update_vertices_padded(
       ``[V_pad, 3]`` updated positions; vertices on no real face (padding included) stay put.
     """
     normals = jnp.where(face_mask[:, None], normals, 0.0).astype(vertices.dtype)
-    inv_valence = _inv_valence(faces, face_mask, vertices.shape[0], vertices.dtype)
+    inv_valence = inverse_valence(faces, face_mask, vertices.shape[0], vertices.dtype)
     return _iterate(vertices, faces, normals, inv_valence, iterations, remat=remat)
 
 
@@ -194,7 +195,7 @@ def multiscale_update_padded(
     if len(clusters_per_level) < n_levels - 1:
         raise ValueError(f"{n_levels} levels need {n_levels - 1} cluster maps, got {len(clusters_per_level)}")
     dtype = vertices.dtype
-    inv_valence = _inv_valence(faces, face_mask, vertices.shape[0], dtype)
+    inv_valence = inverse_valence(faces, face_mask, vertices.shape[0], dtype)
     per_face_cluster = face_clusters(clusters_per_level, n_levels)
     x = vertices
     for level, level_iterations in zip(reversed(range(n_levels)), iterations):
