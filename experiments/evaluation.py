@@ -36,6 +36,11 @@ SMALL_GRIDS = {
 
 NOISY, RAW, UPDATED = "noisy", "network (raw normals)", "network + vertex update"
 REFINED = "network + vertex update + refinement"
+NETWORK_METHODS = (RAW, UPDATED, REFINED)
+# The model shipped in the package (jaxdenoise.weights.load()), scored on the same cases.
+BUNDLED_DEFAULTS, BUNDLED_PAPER = "bundled model (denoise defaults)", "bundled model (paper pipeline)"
+BUNDLED_METHODS = (BUNDLED_DEFAULTS, BUNDLED_PAPER)
+TITLE = "Mean angular error of the face normals (degrees, lower is better)"
 
 
 @dataclass
@@ -140,6 +145,27 @@ def evaluate(cases: Sequence[TestCase], params, network: unet.UNetConfig, tuned:
     return rows
 
 
+def evaluate_bundled(cases: Sequence[TestCase], params, network: unet.UNetConfig, vertex_iterations: int = 60,
+                     patch_faces: int = 120_000) -> list[dict]:
+    """Rows like :func:`evaluate`'s for the bundled model (its own ``network`` config) through
+    :func:`jaxdenoise.pipeline.denoise`: with ``denoise``'s default options, and with the paper's
+    pipeline (``vertex_iterations`` vertex-update steps, no refinement), as the trained network is."""
+    settings = {
+        BUNDLED_DEFAULTS: pipeline.DenoiseOptions(patch_faces=patch_faces),
+        BUNDLED_PAPER: pipeline.DenoiseOptions(iterations=vertex_iterations, patch_faces=patch_faces, refinement="none"),
+    }
+    rows = []
+    for case in cases:
+        common = {"mesh": case.name, "category": case.category, "level": case.level, "source": case.source,
+                  "faces": len(case.original.faces)}
+        for method, options in settings.items():
+            start = time.perf_counter()
+            result = pipeline.denoise(case.noisy, params, network, options)
+            rows.append({**common, "method": method, "angular_error": metrics.mean_angular_error(result, case.original),
+                         "seconds": time.perf_counter() - start})
+    return rows
+
+
 def methods_of(rows: Sequence[dict]) -> list[str]:
     seen = []
     for r in rows:
@@ -239,13 +265,17 @@ def svg_stack(panels: Sequence[str]) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_report(workdir: str | Path, rows: Sequence[dict], summary: dict, meta: dict) -> dict:
-    """Writes ``results.json``, ``results.md`` and ``results.svg`` to ``workdir``; returns their paths."""
+def write_report(workdir: str | Path, rows: Sequence[dict], summary: dict, meta: dict, notes: str = "") -> dict:
+    """Writes ``results.json``, ``results.md`` (the per-method table, ``notes``, then every test
+    case) and ``results.svg`` to ``workdir``; returns their paths."""
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     paths = {"json": workdir / "results.json", "markdown": workdir / "results.md", "plot": workdir / "results.svg"}
     paths["json"].write_text(json.dumps({**meta, "summary": summary, "rows": list(rows)}, indent=2, default=jsonable) + "\n")
-    paths["markdown"].write_text("# Mean angular error (degrees)\n\n" + markdown_table(rows, summary))
+    cases = len({(r["mesh"], r["level"]) for r in rows})
+    paths["markdown"].write_text(f"# {TITLE}\n\n" + method_table(summary, "Per method", cases)
+                                 + (f"\n{notes}\n" if notes else "")
+                                 + "\n## Per test case (degrees)\n\n" + markdown_table(rows, summary))
     paths["plot"].write_text(svg_plot(summary))
     return paths
 
@@ -275,3 +305,128 @@ def stage_history(stage: dict, root: str | Path = Path(__file__).resolve().paren
     the repository ``root`` or absolute)."""
     payload = json.loads((Path(root) / stage["history"]).read_text())
     return payload["history"] if isinstance(payload, dict) else payload
+
+
+def method_table(summary: dict, title: str = TITLE, cases: int | None = None) -> str:
+    """``summary`` as one line per method and one column per category, noise level and overall
+    mean, under ``title`` (units in it), padded so it reads in a terminal and as Markdown."""
+    columns = ([("category", g) for g in summary["by_category"]] + [("level", g) for g in summary["by_level"]]
+               + [("all", "all")])
+    header = ["method"] + [str(g) for _, g in columns]
+
+    def value(method, kind, group):
+        per = summary["overall"] if kind == "all" else summary["by_" + kind][group]
+        return f"{per[method]:.2f}" if method in per else "-"
+
+    body = [[m] + [value(m, kind, g) for kind, g in columns] for m in summary["overall"]]
+    widths = [max(len(line[i]) for line in [header] + body) for i in range(len(header))]
+
+    def line(cells):
+        return "| " + " | ".join(c.ljust(w) if i == 0 else c.rjust(w) for i, (c, w) in enumerate(zip(cells, widths))) + " |"
+
+    rule = "|" + "|".join("-" * (w + 1) + ("-" if i == 0 else ":") for i, w in enumerate(widths)) + "|"
+    count = f" {cases}" if cases is not None else ""
+    kinds = (f"columns: means per category ({', '.join(map(str, summary['by_category']))}), per noise level "
+             f"({', '.join(summary['by_level'])}) and over all{count} test cases")
+    return "\n".join([f"{title}; {kinds}", "", line(header), rule] + [line(b) for b in body]) + "\n"
+
+
+def _where(summary: dict, method: str, reference: str) -> str:
+    """The categories and levels whose mean for ``method`` is below ``reference``'s, in words."""
+    parts = []
+    for kind in ("category", "level"):
+        better = [str(g) for g, per in summary["by_" + kind].items()
+                  if method in per and reference in per and per[method] < per[reference]]
+        if better:
+            parts.append(f"{'categories' if kind == 'category' and len(better) > 1 else kind} {', '.join(better)}")
+    return "; ".join(parts) if parts else "on no category or level mean"
+
+
+def comparison(rows: Sequence[dict], summary: dict, train_steps: int, train_seconds: float,
+               bundled_steps: int | None = None) -> str:
+    """Two or three plain sentences on what the table means, computed from ``rows``: how long the
+    network here trained against the shipped model, and where each beats the best tuned baseline."""
+    methods = methods_of(rows)
+    baseline = [m for m in methods if m not in (NOISY, *NETWORK_METHODS, *BUNDLED_METHODS)]
+    trained = [m for m in NETWORK_METHODS if m in methods]
+    bundled = [m for m in BUNDLED_METHODS if m in methods]
+    overall = summary["overall"]
+    shipped = f"the bundled model was trained for {bundled_steps:,} steps" if bundled_steps else "the bundled model is the one shipped in the package"
+    text = [f"The network trained here ran {train_steps:,} steps ({train_seconds / 60:.1f} minutes on this machine, "
+            f"with its data preparation and compiles); {shipped}."]
+    if not baseline or not trained:
+        return " ".join(text)
+    reference = min(baseline, key=overall.get)
+    best = {"trained network": min(trained, key=overall.get)}
+    if bundled:
+        best["bundled model"] = min(bundled, key=overall.get)
+    text.append(f"Over all test cases, tuned {reference} (the best baseline) scores {overall[reference]:.2f} degrees, "
+                + " and ".join(f"the {who} {overall[m]:.2f} in its best row, \"{m}\"" for who, m in best.items()) + ".")
+    per_case: dict = {}
+    for r in rows:
+        per_case.setdefault((r["mesh"], r["level"]), {})[r["method"]] = r["angular_error"]
+    wins = []
+    for who, m in best.items():
+        count = sum(1 for c in per_case.values() if m in c and reference in c and c[m] < c[reference])
+        wins.append(f"the {who} beats tuned {reference} on {count} of {len(per_case)} cases ({_where(summary, m, reference)})")
+    text.append(wins[0][0].upper() + "; ".join(wins)[1:] + ".")
+    return " ".join(text)
+
+
+RESULTS = Path(__file__).resolve().parent.parent / "benchmarks" / "results"
+
+
+def _rows(name: str) -> list[dict]:
+    path = RESULTS / name
+    return json.loads(path.read_text())["rows"] if path.is_file() else []
+
+
+def _rate(rows: Sequence[dict], faces: float) -> float | None:
+    """Seconds at ``faces`` from measured ``(faces, seconds)`` rows: linear between them,
+    proportional to the faces beyond the largest, the smallest's value below it."""
+    points = sorted((r["faces"], r["value"]) for r in rows)
+    if not points:
+        return None
+    xs, ys = zip(*points)
+    if faces > xs[-1]:
+        return ys[-1] * faces / xs[-1]
+    return float(np.interp(faces, xs, ys))
+
+
+def estimate_seconds(config, train_faces: Sequence[int], test_faces: Sequence[int], baseline_names: Sequence[str]) -> dict | None:
+    """An estimate (not a measurement) of the main job's seconds on this machine, from the rates
+    measured in ``benchmarks/results`` (read as data): ``{"train", "evaluate", "total"}``, or None
+    where those files are missing. Training: ``train.json``'s warm step plus example preparation
+    at the patch size, per step, plus two compiles; evaluation: ``core.json``'s warm ``denoise``
+    per face for three network passes per case (the trained one, the bundled one twice) plus a
+    compile per test mesh and network, and ``baselines.json``'s seconds per face for each
+    baseline on every case and every tuning point."""
+    train = config.train
+    measured = _rows("train.json")
+    if not measured:
+        return None
+    sampled = min({r["sampled_faces"] for r in measured}, key=lambda s: abs(s - train.sampled_faces))
+    at = [r for r in measured if r["sampled_faces"] == sampled]
+    faces = float(np.mean([min(f, train.patch_faces) for f in train_faces])) if train_faces else train.patch_faces
+    per_step = sum(_rate([r for r in at if r["metric"] == m], faces) or 0.0 for m in ("train_step_warm", "example_preparation"))
+    first = _rate([r for r in at if r["metric"] == "train_step_first"], faces) or 0.0
+    train_seconds = train.steps * per_step + 2 * first
+
+    core = _rows("core.json")
+    warm = [r for r in core if r["metric"] == "denoise_warm" and r.get("patch_faces") == 120_000]
+    compile_rows = [r for r in core if r["metric"] == "forward_first_call"]
+    cases = [f for f in test_faces for _ in config.test_levels]
+    evaluate = sum(3 * (_rate(warm, f) or 0.0) for f in cases)
+    evaluate += 2 * sum(_rate(compile_rows, f) or 0.0 for f in test_faces)
+    timed = [r for r in _rows("baselines.json") if r["metric"] == "seconds"]
+    smallest = sorted(train_faces)[:config.tune_meshes] or [0]
+    for name in baseline_names:
+        per_face = [r["value"] / r["faces"] for r in timed if r["baseline"] == name]
+        if not per_face:
+            continue
+        rate = float(np.median(per_face))
+        grid = SMALL_GRIDS.get(name) if config.tune_grid == "small" else None
+        grid = grid if grid is not None else baselines.get(name).grid
+        points = min(int(np.prod([len(v) for v in grid.values()])) if grid else 1, 150)
+        evaluate += rate * (sum(cases) + points * len(config.test_levels) * sum(smallest))
+    return {"train": train_seconds, "evaluate": evaluate, "total": train_seconds + evaluate}

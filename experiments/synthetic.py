@@ -5,20 +5,24 @@
     python -m experiments.synthetic --config paper        # the reference's training setting
     python -m experiments.synthetic --config test         # seconds: checks the plumbing
 
-Writes to the work folder (``runs/synthetic`` by default): ``checkpoint.msgpack`` (resumed if
-present), ``model.msgpack`` (the trained network, for ``jaxdenoise denoise --weights``), ``results.json``, ``results.md`` and ``results.svg``.
+The bundled model (``jaxdenoise.weights.load()``) is scored on the same test cases, with
+``denoise``'s defaults and with the paper's pipeline, beside the network trained here.
+
+Writes to the work folder (``runs/synthetic`` by default): ``config.json`` (the full
+configuration), ``checkpoint.msgpack`` (resumed if present), ``model.msgpack`` (the trained
+network, for ``jaxdenoise denoise --weights``), ``results.json``, ``results.md`` and ``results.svg``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 from pathlib import Path
 
 from experiments import evaluation
-from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments
+from experiments.configs import (ExperimentConfig, OneLineParser, add_common_arguments, bundled, config_from_arguments,
+                                 validate)
 from jaxdenoise import pipeline, procedural, training, weights
 
 
@@ -47,47 +51,122 @@ def load_data(config: ExperimentConfig) -> tuple[list, list]:
     return train_meshes, test
 
 
-def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: bool = True) -> dict:
-    """Trains (resuming a checkpoint in ``workdir``), evaluates, writes the report; returns its summary.
+def bundled_steps() -> int:
+    """The optimiser steps behind the bundled model: the sum over its training stages."""
+    return sum(stage[1] for stage in bundled.STAGES)
 
-    With ``evaluate=False`` it stops after training (and writing ``model.msgpack``)."""
+
+def describe(config: ExperimentConfig, evaluate: bool = True) -> str:
+    """What a run of ``config`` does, in one plain sentence (the first line it prints)."""
+    train, a, b = config.train, config.procedural_train_faces, config.procedural_test_faces
+    if config.data is None:
+        fit = (f"{plural(config.procedural_train, 'procedural training shape')} of {a[0]:,}-{a[1]:,} faces "
+               f"({config.validation_meshes} held back for validation)")
+        test = f"{plural(config.procedural_test, 'procedural test shape')} of {b[0]:,}-{b[1]:,} faces"
+    else:
+        fit = f"the meshes of {Path(config.data) / 'train'} ({config.validation_meshes} held back for validation)"
+        test = f"the meshes of {Path(config.data) / 'test'}" + (f" named {', '.join(config.test_names)}" if config.test_names else "")
+    text = (f"This run trains a network for {train.steps:,} steps on {fit}, on {train.patch_faces:,}-face patches "
+            f"with {train.sampled_faces:,} faces in the loss per step")
+    if not evaluate:
+        return text + ", and stops there."
+    names = ("every installed baseline" if config.baselines is None else
+             "no baseline" if not config.baselines else "tuned " + ", ".join(config.baselines))
+    return (text + f"; then it scores that network, the bundled model and {names} on {test} at noise level"
+            f"{'s' if len(config.test_levels) > 1 else ''} {', '.join(config.test_levels)} "
+            f"(mean angular error of the face normals, degrees).")
+
+
+def duration(seconds: float) -> str:
+    """``seconds`` in words: seconds under two minutes, minutes above."""
+    return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} minutes"
+
+
+def plural(count: int, word: str) -> str:
+    return f"{count} {word}" + ("" if count == 1 else "s")
+
+
+def estimate_line(estimate: dict | None, evaluate: bool) -> str:
+    """The estimate's line: the total and its two parts, and that it is an estimate."""
+    if estimate is None:
+        return "No time estimate: benchmarks/results/train.json is missing."
+    total = estimate["total"] if evaluate else estimate["train"]
+    parts = f"{duration(estimate['train'])} training" + (f", {duration(estimate['evaluate'])} tuning and scoring" if evaluate else "")
+    return (f"Estimated time on this machine: about {duration(total)} ({parts}); an estimate from the rates "
+            "measured in benchmarks/results (train.json, core.json, baselines.json), longer on a loaded machine.")
+
+
+def files_written(paths: dict) -> str:
+    """The closing lines: every file the run wrote, one a line."""
+    return "Files written:\n" + "\n".join(f"  {path}" for path in paths.values())
+
+
+def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: bool = True) -> dict:
+    """Trains (resuming a checkpoint in ``workdir``), evaluates it and the bundled model, writes
+    the report; returns its summary. Prints what it will do and an estimate of how long first,
+    the table and what it means after, and every file written last; the full config goes to
+    ``workdir/config.json``. With ``evaluate=False`` it stops after training (and ``model.msgpack``)."""
+    validate(config)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
+    print(describe(config, evaluate), flush=True)
+    paths = {"config": workdir / "config.json"}
+    paths["config"].write_text(json.dumps(training.config_to_dict(config), indent=2) + "\n")
+    print(f"The full configuration is in {paths['config']}.", flush=True)
     pipeline.enable_compilation_cache()
     start = time.perf_counter()
     train_meshes, test = load_data(config)
+    names = evaluation.chosen_baselines(config.baselines) if evaluate else []
+    estimate = evaluation.estimate_seconds(config, [m.n_faces for m in train_meshes], [m.n_faces for m in test], names)
+    print(estimate_line(estimate, evaluate), flush=True)
     fit, held_back = training.split_validation(train_meshes, config.validation_meshes, config.train.seed)
-    print(f"training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
-          f"testing on {len(test)} meshes", flush=True)
+    print(f"Training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
+          f"testing on {len(test)} mesh{'' if len(test) == 1 else 'es'}.", flush=True)
     result = training.train(config.train, fit, held_back, workdir)
-    weights.save_model(workdir / "model.msgpack", result.params, config.train.network)
+    paths["checkpoint"] = workdir / "checkpoint.msgpack"
+    paths["model"] = weights.save_model(workdir / "model.msgpack", result.params, config.train.network)
     train_seconds = time.perf_counter() - start
     if not evaluate:
-        return {"train_seconds": train_seconds, "history": result.history}
+        print(files_written(paths))
+        return {"train_seconds": train_seconds, "history": result.history, "paths": paths}
 
-    names = evaluation.chosen_baselines(config.baselines)
+    print("Tuning the baselines and scoring every method on the test cases...", flush=True)
     tuned = evaluation.tune_baselines(names, train_meshes, config.test_levels, config.tune_meshes, config.tune_grid,
                                       config.train.seed, config.train.noise_kind)
     cases = evaluation.cases_from_meshes(test, config.test_levels, config.train.seed, config.train.noise_kind)
     rows = evaluation.evaluate(cases, result.params, config.train.network, tuned, config.vertex_iterations,
                                config.inference_patch_faces)
+    shipped_params, shipped_network = weights.load()
+    rows += evaluation.evaluate_bundled(cases, shipped_params, shipped_network, config.vertex_iterations,
+                                        config.inference_patch_faces)
     summary = evaluation.summarise(rows)
+    notes = evaluation.comparison(rows, summary, config.train.steps, train_seconds, bundled_steps())
     meta = {
         "config": training.config_to_dict(config),
         "train_seconds": train_seconds,
         "total_seconds": time.perf_counter() - start,
+        "estimate_seconds": estimate,
         "compiled_signatures": result.compiled_signatures,
         "final_validation": next((h["validation"] for h in reversed(result.history) if "validation" in h), None),
         "tuned_baselines": tuned,
+        "bundled_model": {"sha256": weights.sha256(), "steps": bundled_steps(),
+                          "network": training.config_to_dict(shipped_network)},
     }
-    paths = evaluation.write_report(workdir, rows, summary, meta)
-    print(evaluation.markdown_table(rows, summary))
-    print(f"wrote {', '.join(str(p) for p in paths.values())} in {meta['total_seconds']:.0f} s")
+    report = evaluation.write_report(workdir, rows, summary, meta, notes)
+    paths.update(report)
+    print()
+    print(evaluation.method_table(summary, evaluation.TITLE, len(cases)))
+    print(notes)
+    print(f"\nFinished in {duration(meta['total_seconds'])}"
+          + (f" (estimated: {duration(estimate['total'])})." if estimate else "."))
+    print(files_written(paths))
     return {"summary": summary, "rows": rows, "paths": paths, **meta}
 
 
 def parse_args(argv=None) -> tuple[ExperimentConfig, Path, bool]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    """The configuration, work folder and ``--train-only`` of the command line, every option
+    checked before any work: a bad one exits with status 2 and one line naming it and its range."""
+    parser = OneLineParser(prog="python -m experiments.synthetic", description=__doc__.split("\n\n")[0])
     add_common_arguments(parser, workdir="runs/synthetic")
     parser.add_argument("--patch-faces", type=int)
     parser.add_argument("--sampled-faces", type=int)
@@ -95,19 +174,22 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path, bool]:
     parser.add_argument("--baselines", nargs="*", help="baselines to compare (none: skip)")
     parser.add_argument("--train-only", action="store_true", help="stop after training")
     args = parser.parse_args(argv)
-    config = config_from_arguments(args)
-    overrides = {k: v for k, v in {"patch_faces": args.patch_faces, "sampled_faces": args.sampled_faces,
-                                   "seed": args.seed}.items() if v is not None}
-    if overrides:
-        config = config.replace_train(**overrides)
-    if args.baselines is not None:
-        config = config.replace(baselines=tuple(args.baselines))
+    try:
+        config = config_from_arguments(args)
+        overrides = {k: v for k, v in {"patch_faces": args.patch_faces, "sampled_faces": args.sampled_faces,
+                                       "seed": args.seed}.items() if v is not None}
+        if overrides:
+            config = config.replace_train(**overrides)
+        if args.baselines is not None:
+            config = config.replace(baselines=tuple(args.baselines))
+        validate(config)
+    except ValueError as error:
+        parser.error(str(error))
     return config, Path(args.workdir), args.train_only
 
 
 def main(argv=None) -> int:
     config, workdir, train_only = parse_args(argv)
-    print(json.dumps(training.config_to_dict(config)), flush=True)
     train_and_evaluate(config, workdir, evaluate=not train_only)
     return 0
 

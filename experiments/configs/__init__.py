@@ -173,3 +173,72 @@ def config_from_arguments(args) -> ExperimentConfig:
     for assignment in args.set:
         config = override(config, assignment)
     return config
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose refusals are one line on stderr and exit status 2, without the
+    usage block, so a bad option reads as one plain sentence."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _check(ok: bool, message: str) -> None:
+    if not ok:
+        raise ValueError(message)
+
+
+def validate(config: ExperimentConfig) -> ExperimentConfig:
+    """``config`` unchanged if an experiment can run it, else a ValueError naming the first bad
+    field and its allowed range. Cheap (no mesh is loaded), so programs call it before any work."""
+    from jaxdenoise import baselines, noise
+
+    train = config.train
+    levels = ", ".join(noise.LEVELS)
+    _check(isinstance(train.steps, int) and train.steps >= 1, f"steps must be a whole number >= 1, got {train.steps}")
+    _check(train.patch_faces >= 100, f"patch_faces must be >= 100 faces, got {train.patch_faces}")
+    _check(1 <= train.sampled_faces <= train.patch_faces,
+           f"sampled_faces must lie in [1, patch_faces={train.patch_faces}], got {train.sampled_faces}")
+    for name, chosen in (("test level", config.test_levels), ("training level", train.levels)):
+        _check(len(chosen) >= 1, f"at least one {name} is needed; allowed: {levels}")
+        for level in chosen:
+            _check(level in noise.LEVELS, f"unknown {name} {level!r}; allowed: {levels}")
+    for name in config.baselines or ():
+        _check(name in baselines.BASELINES, f"unknown baseline {name!r}; allowed: {', '.join(baselines.BASELINES)}")
+    _check(config.tune_grid in ("small", "full"), f"tune_grid must be 'small' or 'full', got {config.tune_grid!r}")
+    _check(config.tune_meshes >= 1, f"tune_meshes must be >= 1, got {config.tune_meshes}")
+    _check(config.vertex_iterations >= 0, f"vertex_iterations must be >= 0, got {config.vertex_iterations}")
+    _check(config.inference_patch_faces >= 1_000,
+           f"inference_patch_faces must be >= 1000 faces, got {config.inference_patch_faces}")
+    _check(config.validation_meshes >= 0, f"validation_meshes must be >= 0, got {config.validation_meshes}")
+    if config.data is None:
+        _check(config.procedural_test >= 1, f"procedural_test must be >= 1 mesh, got {config.procedural_test}")
+        _check(config.validation_meshes < config.procedural_train,
+               f"procedural_train must exceed validation_meshes={config.validation_meshes} (at least one mesh to "
+               f"train on), got {config.procedural_train}")
+        for name in ("procedural_train_faces", "procedural_test_faces"):
+            low, high = getattr(config, name)
+            _check(100 <= low <= high, f"{name} must be (min, max) with 100 <= min <= max, got {(low, high)}")
+    else:
+        folder = Path(config.data)
+        _check(folder.is_dir(), f"--data {config.data}: no such folder (a CNR-layout folder with train/ and test/)")
+        for split in ("train", "test"):
+            _check((folder / split).is_dir(), f"--data {config.data}: no {split}/ folder in it (CNR layout: train/ and test/)")
+    return config
+
+
+def experiment_config_from_dict(fields: dict) -> ExperimentConfig:
+    """The :class:`ExperimentConfig` of a dict written by ``jaxdenoise.training.config_to_dict``
+    (a work folder's ``config.json``): lists become the tuples the fields hold."""
+    from jaxdenoise.training import config_from_dict
+
+    fields = dict(fields)
+    unknown = sorted(set(fields) - {f.name for f in dataclasses.fields(ExperimentConfig)})
+    if unknown:
+        raise ValueError(f"unknown experiment options: {', '.join(unknown)}")
+    if "train" in fields:
+        fields["train"] = config_from_dict(fields["train"])
+    for name, value in fields.items():
+        if isinstance(value, list):
+            fields[name] = tuple(value)
+    return ExperimentConfig(**fields)
