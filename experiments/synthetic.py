@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -77,6 +78,11 @@ def describe(config: ExperimentConfig, evaluate: bool = True) -> str:
             f"(mean angular error of the face normals, degrees).")
 
 
+def wrap(text: str) -> str:
+    """``text`` folded to the 100 columns of a terminal."""
+    return textwrap.fill(text, 100, break_on_hyphens=False, break_long_words=False)
+
+
 def duration(seconds: float) -> str:
     """``seconds`` in words: seconds under two minutes, minutes above."""
     return f"{seconds:.0f} s" if seconds < 120 else f"{seconds / 60:.0f} minutes"
@@ -109,7 +115,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
     validate(config)
     workdir = Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
-    print(describe(config, evaluate), flush=True)
+    print(wrap(describe(config, evaluate)), flush=True)
     paths = {"config": workdir / "config.json"}
     paths["config"].write_text(json.dumps(training.config_to_dict(config), indent=2) + "\n")
     print(f"The full configuration is in {paths['config']}.", flush=True)
@@ -118,7 +124,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
     train_meshes, test = load_data(config)
     names = evaluation.chosen_baselines(config.baselines) if evaluate else []
     estimate = evaluation.estimate_seconds(config, [m.n_faces for m in train_meshes], [m.n_faces for m in test], names)
-    print(estimate_line(estimate, evaluate), flush=True)
+    print(wrap(estimate_line(estimate, evaluate)), flush=True)
     fit, held_back = training.split_validation(train_meshes, config.validation_meshes, config.train.seed)
     print(f"Training on {len(fit)} meshes, validating on {', '.join(m.name for m in held_back) or 'none'}; "
           f"testing on {len(test)} mesh{'' if len(test) == 1 else 'es'}.", flush=True)
@@ -156,7 +162,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
     paths.update(report)
     print()
     print(evaluation.method_table(summary, evaluation.TITLE, len(cases)))
-    print(notes)
+    print(wrap(notes))
     print(f"\nFinished in {duration(meta['total_seconds'])}"
           + (f" (estimated: {duration(estimate['total'])})." if estimate else "."))
     print(files_written(paths))

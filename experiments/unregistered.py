@@ -35,7 +35,6 @@ Writes to the work folder (``runs/unregistered`` by default): one sub-folder per
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import json
 import sys
@@ -45,7 +44,8 @@ from pathlib import Path
 import trimesh
 
 from experiments import evaluation, synthetic
-from experiments.configs import ExperimentConfig, add_common_arguments, config_from_arguments, multiscale_schedules
+from experiments.configs import (ExperimentConfig, OneLineParser, add_common_arguments, config_from_arguments,
+                                 multiscale_schedules, validate)
 from jaxdenoise import metrics, pipeline, training, weights
 
 # Method label -> (work sub-folder, loss).
@@ -189,7 +189,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, vertex_sol
 
 
 def parse_args(argv=None) -> tuple[ExperimentConfig, Path, dict]:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog="python -m experiments.unregistered", description=__doc__.split("\n\n")[0])
     add_common_arguments(parser, workdir="runs/unregistered", config="unregistered")
     parser.add_argument("--vertex-solver", choices=("scan", "implicit"), default="scan",
                         help="the vertex update inside the single-scale Chamfer loss (default: the paper's scan)")
@@ -208,11 +208,15 @@ def parse_args(argv=None) -> tuple[ExperimentConfig, Path, dict]:
     if args.chamfer_start not in ("standard", "scratch") and not Path(args.chamfer_start).is_file():
         parser.error(f"--chamfer-start: {args.chamfer_start!r} is neither 'standard', 'scratch' nor an existing "
                      "checkpoint or model file")
-    config = config_from_arguments(args)
-    if args.multiscale_iterations:
-        if len(args.multiscale_iterations) != 1:
-            parser.error(f"--multiscale-iterations: one schedule, got {len(args.multiscale_iterations)}")
-        config = config.replace_train(multiscale_iterations=args.multiscale_iterations[0])
+    if args.multiscale_iterations and len(args.multiscale_iterations) != 1:
+        parser.error(f"--multiscale-iterations: one schedule, got {len(args.multiscale_iterations)}")
+    try:
+        config = config_from_arguments(args)
+        if args.multiscale_iterations:
+            config = config.replace_train(multiscale_iterations=args.multiscale_iterations[0])
+        validate(config)
+    except ValueError as error:
+        parser.error(str(error))
     return (config, Path(args.workdir),
             dict(vertex_solver=args.vertex_solver, chamfer_target=args.chamfer_target, chamfer_start=args.chamfer_start,
                  variants=tuple(args.variants) if args.variants else None))
