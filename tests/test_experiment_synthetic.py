@@ -69,7 +69,7 @@ def test_the_bundled_model_is_scored_on_every_test_case_beside_the_trained_netwo
 def test_config_json_round_trips_to_the_config_that_ran(run):
     workdir, _ = run
     saved = experiment_config_from_dict(json.loads((workdir / "config.json").read_text()))
-    config, _, _ = synthetic.parse_args(ARGV)
+    config, _, _, _ = synthetic.parse_args(ARGV)
     assert saved == config
     assert saved.validation_meshes == 0 and saved.train.steps == 4
 
