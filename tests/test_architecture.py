@@ -24,6 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "jaxdenoise"
 
 PRODUCT = {"__init__", "__main__", "cli", "options", "pipeline", "weights", "mesh", "io", "facet_graph", "coarsening",
+           "noise_level",
            "graph", "patches", "features", "frame", "feast", "unet", "vertex_update", "filtering", "refinement"}
 EVALUATION = {"datasets", "noise", "procedural", "metrics", "baselines", "render", "demo"}
 EXTENSIONS = {"chamfer", "implicit_update"}
