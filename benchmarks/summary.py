@@ -383,9 +383,60 @@ def cli_section() -> list[str]:
                    "beside them.") + table(["metric", "median", "unit", "faces per mesh", "meshes"], body)
 
 
+def clean_section() -> list[str]:
+    result = load("clean")
+    if not result:
+        return []
+    rows = [r for r in result["rows"] if r["metric"].startswith(("meshes_", "worst_"))]
+    body = [[r["metric"], r.get("method", ""), f"{r['value']:.4g}", r["unit"], r.get("mesh") or ""] for r in rows]
+    return section("Clean input comes back unharmed (do no harm)", "clean", result,
+                   "Clean test originals and low-poly primitives through `denoise`'s defaults and tuned bilateral "
+                   "filtering; targets: at most 0.5% of the diagonal moved and 1 degree. Per mesh in the file.") + \
+        table(["summary", "method", "value", "unit", "worst mesh"], body)
+
+
+def noise_bound_section() -> list[str]:
+    result = load("noise_bound")
+    if not result:
+        return []
+    return section("How far the network moves vertices, in units of the estimated noise", "noise_bound", result,
+                   f"{len(result['rows'])} rows on training meshes: percentiles of each vertex's move over the noise "
+                   "estimate, and the angular error under each bound; the default bound "
+                   "(`options.NOISE_BOUND`) was chosen from them.")
+
+
+def plain_rows_section(name: str, title: str, what: str) -> list[str]:
+    result = load(name)
+    if not result:
+        return []
+    body = [[r["metric"], f"{r['value']:.4g}", r["unit"], r.get("mesh") or "", f"{r['faces']:,}" if r.get("faces") else "",
+             ", ".join(f"{k}={r[k]}" for k in ("batch", "devices", "note") if k in r)] for r in result["rows"]]
+    return section(title, name, result, what) + table(["metric", "value", "unit", "mesh", "faces", "with"], body)
+
+
+def scale_section() -> list[str]:
+    return (plain_rows_section("scale", "A million faces, this library", "One `denoise` with the defaults in a fresh "
+                               "process; times ran beside other work.")
+            + plain_rows_section("scale_main", "A million faces, the library before the robustness work",
+                                 "The same benchmark on the library of commit 4bc2823, for comparison."))
+
+
+def train_batched_section() -> list[str]:
+    return plain_rows_section("train_batched", "Batched and data-parallel training steps",
+                              "Examples per second by batch size and device count; two forced host devices on a "
+                              "2-core CPU are a correctness check, not a speed claim.")
+
+
+def start_ab_section() -> list[str]:
+    return plain_rows_section("start_ab", "A whole `jaxdenoise denoise` process, before and after the start-up work",
+                              "Alternating runs of the base commit and the branch, warm compilation cache; the "
+                              "machine was loaded, so the ratio shows no measurable change.")
+
+
 SECTIONS = (core_section, network_section, vertex_update_section, coarsening_section, train_section,
             baselines_section, quality_section, options_section, refinement_section, scans_section,
-            clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section, cli_section)
+            clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
+            noise_bound_section, scale_section, train_batched_section, start_ab_section)
 
 
 def render() -> str:

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxdenoise import metrics, noise, noise_level, pipeline, weights
+from jaxdenoise import mesh, metrics, noise, noise_level, pipeline, weights
 from jaxdenoise.options import DenoiseOptions
 
 
@@ -102,9 +102,11 @@ def test_a_clean_low_poly_mesh_comes_back_within_the_targets(shape):
     moved, angle = harm(out, shape)
     assert moved <= 0.005 and angle <= 1.0, (moved, angle)
     np.testing.assert_array_equal(shape.vertices, kept)
-    # The bound is what keeps it: without it the network's normals bend the shape.
-    unbounded = harm(pipeline.denoise(shape, options=DenoiseOptions(noise_bound=None)), shape)
-    assert unbounded[0] > 0.01, unbounded
+    # The bound is what keeps it: without it the network's normals bend the shape (meshes below
+    # mesh.MIN_COMPONENT_FACES come back unchanged anyway, too small for the network).
+    if len(shape.faces) >= mesh.MIN_COMPONENT_FACES:
+        unbounded = harm(pipeline.denoise(shape, options=DenoiseOptions(noise_bound=None)), shape)
+        assert unbounded[0] > 0.01, unbounded
 
 
 @needs_model

@@ -274,7 +274,7 @@ def test_denoise_with_sign_averaging_changes_the_result_and_leaves_the_input_alo
 def test_multiscale_denoise_is_eq_9_10_on_the_networks_levels(multi_params):
     noisy = noisy_mesh()
     # Eq. 9-10 alone: without the refinement that denoise runs after any vertex update by default.
-    options = pipeline.DenoiseOptions(multiscale_iterations=(5, 3, 2), refinement="none")
+    options = pipeline.DenoiseOptions(multiscale_iterations=(5, 3, 2), refinement="none", noise_bound=None)
     result = pipeline.denoise(noisy, multi_params, MULTI, options)
     # The same thing by hand: the network's three outputs, its clusters, Morton rows throughout.
     prepared = mesh.prepare(noisy)

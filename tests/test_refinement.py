@@ -101,7 +101,7 @@ def crease_update():
     config = TINY
     params = unet.init_params(jax.random.key(0), config)
     prepared = mesh.prepare(noisy)
-    options = pipeline.DenoiseOptions(refinement="none")
+    options = pipeline.DenoiseOptions(refinement="none", noise_bound=None)
     normals = pipeline.predict_normals(prepared, params, config, options)
     updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
     return noisy, params, config, prepared, updated
@@ -110,8 +110,8 @@ def crease_update():
 def test_denoise_with_the_bilateral_refinement_refines_and_none_is_the_plain_vertex_update(crease_update):
     noisy, params, config, prepared, updated = crease_update
     faces = np.asarray(noisy.faces)
-    plain = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="none"))
-    refined = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="bilateral"))
+    plain = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="none", noise_bound=None))
+    refined = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="bilateral", noise_bound=None))
     np.testing.assert_allclose(plain.vertices, prepared.to_trimesh(updated, faces).vertices, atol=1e-6)
     expected = prepared.to_trimesh(refinement.refine(updated, prepared.faces), faces)
     np.testing.assert_allclose(refined.vertices, expected.vertices, atol=1e-6)
@@ -201,7 +201,7 @@ def test_the_adaptive_refinement_filters_flat_parts_with_the_flat_setting_and_ot
 
 def test_denoise_with_the_adaptive_refinement_is_the_plain_update_then_refine_adaptive(crease_update):
     noisy, params, config, prepared, updated = crease_update
-    adaptive = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="adaptive"))
+    adaptive = pipeline.denoise(noisy, params, config, pipeline.DenoiseOptions(refinement="adaptive", noise_bound=None))
     expected = prepared.to_trimesh(refinement.refine_adaptive(updated, prepared.faces), np.asarray(noisy.faces))
     np.testing.assert_allclose(adaptive.vertices, expected.vertices, atol=1e-6)
 
