@@ -202,4 +202,4 @@ def test_the_rules_see_imports_and_private_uses(tmp_path):
 
 def test_importing_the_package_does_not_import_jax():
     code = "import jaxdenoise, sys; assert 'jax' not in sys.modules, sorted(m for m in sys.modules if 'jax' in m)"
-    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT, capture_output=True, text=True)
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)  # its errors show in the report

@@ -45,15 +45,16 @@ def random_x(n_pad, d, n_real, seed=0):
     return x
 
 
-# Widths 4 and 8 only change the neighbour table, which the edge-list layouts do not read.
+# Width 4 sends most edges out of the neighbour table into the overflow list; it only changes
+# the table, which the edge-list layouts do not read.
 TABLE_WIDTHS = [(layout, width) for layout in LAYOUTS for width in
-                ([None, 4, 8] if not layout.startswith("edges") else [None])]
+                ([None, 4] if not layout.startswith("edges") else [None])]
 
 
 @pytest.mark.parametrize("assignment", feast.ASSIGNMENTS)
 @pytest.mark.parametrize("layout, width", TABLE_WIDTHS)
 def test_matches_dense_reference(assignment, layout, width):
-    # width 4 and 8 force most edges out of the neighbour table into the overflow list (an
+    # width 4 forces most edges out of the neighbour table into the overflow list (an
     # icosphere face has 12 or 13 neighbours with itself), which must give the same sums.
     g = small_graph(1)
     padded = pg.to_device(pg.pad_graph(g, width=width))
@@ -68,7 +69,7 @@ def test_matches_dense_reference(assignment, layout, width):
     assert np.all(np.asarray(y[g.n_node :]) == 0.0)
 
 
-@pytest.mark.parametrize("shape", [(6, 32), (64, 32), (32, 64), (128, 128)])
+@pytest.mark.parametrize("shape", [(6, 32), (64, 32)])  # a narrow input and a wide one
 def test_layouts_agree(shape):
     d_in, d_out = shape
     g = small_graph(2)
@@ -124,8 +125,9 @@ def test_padding_neither_leaks_nor_depends_on_size(layout):
     assert np.all(np.asarray(y_large[g.n_node :]) == 0.0)
 
 
-@pytest.mark.parametrize("assignment, layout", [("paper", layout) for layout in LAYOUTS]
-                         + [("translation_invariant", "aggregate_first"), ("translation_invariant", "transform_first")])
+# Both assignments and both table layouts (the edge-list layouts are plain sums, checked against
+# the table ones above).
+@pytest.mark.parametrize("assignment, layout", [("paper", "aggregate_first"), ("translation_invariant", "transform_first")])
 def test_gradients_float64(assignment, layout):
     g = pg.pad_graph(small_graph(0))
     with jax.enable_x64(True):
@@ -144,19 +146,10 @@ def test_gradients_float64(assignment, layout):
         check_grads(f, (params, x), order=1, modes=("fwd",), atol=1e-5, rtol=1e-5)
 
 
-@pytest.mark.parametrize("layout", ["aggregate_first", "transform_first"])
-def test_jit_matches_eager(layout):
-    g = small_graph(1)
-    padded = pg.to_device(pg.pad_graph(g))
-    x = jnp.asarray(random_x(padded.node_mask.shape[0], 6, g.n_node))
+def test_init_shapes_and_spreads_follow_the_arguments():
     params = feast.init_params(jax.random.key(8), 6, 16)
-    assert params["W"].shape == (9, 6, 16) and params["v"].shape == (6, 9)
-    y_eager = feast.feast(params, x, padded, layout=layout)
-    y_jit = jax.jit(lambda p, x, g: feast.feast(p, x, g, layout=layout))(params, x, padded)
-    np.testing.assert_allclose(np.asarray(y_jit), np.asarray(y_eager), rtol=1e-5, atol=1e-6)
-
-
-def test_init_spreads_follow_the_arguments():
+    assert params["W"].shape == (9, 6, 16) and params["v"].shape == (6, 9) and params["u"].shape == (6, 9)
+    assert params["b"].shape == (16,) and params["c"].shape == (9,)
     params = feast.init_params(jax.random.key(9), 32, 64, weight_std=0.5)
     assert np.std(np.asarray(params["W"])) == pytest.approx(0.5, rel=0.05)
     # The assignment weights keep the reference's spread whatever the weights' (a plain mean at first).

@@ -3,6 +3,9 @@ patches, compiled programs, test-time frame averaging (``DenoiseOptions.frame_av
 the multi-scale update."""
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import jax
@@ -196,6 +199,24 @@ def test_default_iterations_are_the_count_measured_best_on_the_training_meshes()
     assert pipeline.DenoiseOptions().iterations == pipeline.DENOISE_ITERATIONS == best["iterations"]
     paper = next(r for r in rows if r["iterations"] == 60)
     assert best["value"] < paper["value"]
+
+
+def test_the_compilation_cache_goes_where_it_is_told_unless_one_is_set_or_it_is_off(tmp_path):
+    # In a process of its own: the cache directory is a process-wide JAX setting.
+    code = f"""
+import os, jax
+from pathlib import Path
+from jaxdenoise import pipeline
+os.environ["JAXDENOISE_CACHE"] = "off"
+assert pipeline.enable_compilation_cache() is None and not jax.config.jax_compilation_cache_dir
+del os.environ["JAXDENOISE_CACHE"]
+first = Path(r"{tmp_path}") / "first"
+assert pipeline.enable_compilation_cache(first) == first and first.is_dir()
+assert jax.config.jax_compilation_cache_dir == str(first)
+assert pipeline.enable_compilation_cache(Path(r"{tmp_path}") / "second") == first  # already set: kept
+"""
+    env = {k: v for k, v in os.environ.items() if k != "JAXDENOISE_CACHE"}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)  # its errors show in the report
 
 
 # --------------------------------------------------------------------------- frame averaging
