@@ -14,9 +14,8 @@ from jaxdenoise.training.examples import training_mesh
 from jaxdenoise.training.loop import Progress, train
 from tests.helpers import TINY, leaves_equal, tiny_train_config
 
-# Two examples per update: every test below also runs through the gradient accumulation, and all
-# of them share its one compiled step.
-CONFIG = tiny_train_config(accumulate=2)
+# The tests below share one compiled step, test_training_losses's too.
+CONFIG = tiny_train_config()
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +25,7 @@ def ico():
 
 @pytest.fixture(scope="module")
 def split_run(ico, tmp_path_factory):
-    """Three steps of a four-step run, stopped in the middle of an accumulation: its folder."""
+    """Three steps of a four-step run: its folder."""
     workdir = tmp_path_factory.mktemp("split")
     result = train(CONFIG.replace(steps=3), [ico], workdir=workdir, stream=io.StringIO())
     assert result.state.step == 3 and (workdir / "checkpoint.msgpack").is_file()
@@ -51,15 +50,6 @@ def test_a_resumed_run_matches_an_uninterrupted_one_and_validates_at_the_end(ico
     # A checkpoint refuses a run whose configuration differs in what shapes the result.
     with pytest.raises(ValueError, match=r"different configuration \(learning_rate differ\)"):
         train(CONFIG.replace(learning_rate=1e-3), [ico], workdir=tmp_path / "split", stream=io.StringIO())
-
-
-def test_accumulated_steps_update_once_every_k_examples(ico):
-    start = init_state(CONFIG).params
-    after_one = train(CONFIG.replace(steps=1), [ico], stream=io.StringIO())
-    assert leaves_equal(start, after_one.params)  # the update comes with the second example
-    after_two = train(CONFIG.replace(steps=2), [ico], stream=io.StringIO())
-    assert not leaves_equal(start, after_two.params)
-    assert after_two.compiled_signatures >= 1 and np.isfinite([h["loss"] for h in after_two.history]).all()
 
 
 def test_init_from_starts_a_new_run_from_a_checkpoint(ico, split_run, tmp_path):

@@ -165,3 +165,24 @@ def test_cosine_schedule_decays_to_its_floor_and_counts_in_the_optimiser_state()
     for _ in range(5):
         updates, state = constant.update({"w": jnp.ones(3)}, state, params)
     np.testing.assert_allclose(float(jnp.abs(updates["w"][0])), config.learning_rate, rtol=1e-3)
+
+
+def test_accumulated_steps_update_once_every_k_examples_with_the_mean_gradient():
+    config = tiny_train_config(accumulate=2)
+    optimizer = losses.make_optimizer(config)
+    params = {"w": jnp.zeros(3)}
+    state = optimizer.init(params)
+    first, state = optimizer.update({"w": jnp.array([1.0, -3.0, 0.5])}, state, params)
+    assert float(jnp.abs(first["w"]).max()) == 0.0  # nothing moves after the first example
+    second, state = optimizer.update({"w": jnp.array([-3.0, 1.0, 0.5])}, state, params)
+    # Adam's first step on the mean gradient (-1, -1, 0.5): the learning rate against its sign.
+    np.testing.assert_allclose(np.asarray(second["w"]), [1e-2, 1e-2, -1e-2], rtol=1e-3)
+    # A schedule spans the updates, not the examples: a cosine over 4 examples in pairs makes 2
+    # updates, the second halfway down (0.55 of the rate; halfway over 4 it would be 0.87).
+    cosine = losses.make_optimizer(config.replace(steps=4, schedule="cosine", final_learning_rate_fraction=0.1))
+    state = cosine.init(params)
+    sizes = []
+    for _ in range(4):
+        update, state = cosine.update({"w": jnp.ones(3)}, state, params)
+        sizes.append(float(jnp.abs(update["w"][0])))
+    np.testing.assert_allclose(sizes, [0.0, 1e-2, 0.0, 0.55e-2], rtol=1e-3)
