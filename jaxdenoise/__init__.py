@@ -7,7 +7,8 @@ The flow, each step a module of its own (:func:`denoise` runs all of it)::
          -> vertex_update (Sun et al.) -> refinement (bilateral; not in the paper) -> caller's frame
 
 Names are loaded on first use, so ``import jaxdenoise`` (and the command line's ``--help``) does
-not import JAX.
+not import JAX. The evaluation modules (``jaxdenoise.noise``, ``metrics``, ``baselines``, ...) are
+imported by name, never through the package.
 """
 
 from importlib import import_module
@@ -34,8 +35,6 @@ _EXPORTS = {
     "init_params": "unet",
     "load_model": "weights",
     "save_model": "weights",
-    "add_noise": "noise",
-    "LEVELS": "noise",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -204,3 +204,13 @@ def test_the_rules_see_imports_and_private_uses(tmp_path):
 def test_importing_the_package_does_not_import_jax():
     code = "import jaxdenoise, sys; assert 'jax' not in sys.modules, sorted(m for m in sys.modules if 'jax' in m)"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)  # its errors show in the report
+
+
+def test_the_package_s_lazy_names_come_from_product_modules_only():
+    # jaxdenoise/__init__.py loads its names by string (import_module), which the ast checks above
+    # cannot see: its table must name product modules only.
+    import jaxdenoise
+
+    assert {module for module in jaxdenoise._EXPORTS.values()} <= PRODUCT, jaxdenoise._EXPORTS
+    for name in jaxdenoise.__all__:
+        assert getattr(jaxdenoise, name) is not None
