@@ -14,12 +14,12 @@ and differentiable in positions and normals (paper 6.4 back-propagates through i
 faces are masked out (they add nothing and count for nothing), so padding never changes real
 rows; by convention they index the padding vertex, the last row, which never moves.
 
-How a step is computed (measured on carter100K, 100k faces, 2 CPU cores): the sum splits as
+How a step is computed (``python -m benchmarks.bench_vertex_update`` compares the forms): the sum splits as
 ``b_i - M_i x_i`` with ``b_i = sum n_k (n_k . c_k)`` and ``M_i = sum n_k n_k^T`` fixed across
 iterations, so a step is one gather of the corners and one scatter-add of one 3-vector per face
 corner; this beat a sorted ``segment_sum`` and a dense vertex-by-incident-face table on CPU
 (the batched 3x3 ``einsum`` for ``M_i u_i`` costs little).
-Written in absolute coordinates that split cancels terms of size |x| (float32 drift of 1e-6 on a
+Written in absolute coordinates that split cancels terms of size |x| (a float32 drift even on a
 clean mesh), so the iteration runs on the displacement ``u = x - x_start``: the constant part
 ``sum n_k (n_k . (c_k(x_start) - x_start_i))`` is computed once from small differences, and the
 cancellation then only involves terms of the size of the displacement.
