@@ -14,7 +14,7 @@ and differentiable in positions and normals (paper 6.4 back-propagates through i
 faces are masked out (they add nothing and count for nothing), so padding never changes real
 rows; by convention they index the padding vertex, the last row, which never moves.
 
-How a step is computed (``python -m benchmarks.bench_vertex_update`` compares the forms): the sum splits as
+How a step is computed (the fastest of the forms timed on CPU): the sum splits as
 ``b_i - M_i x_i`` with ``b_i = sum n_k (n_k . c_k)`` and ``M_i = sum n_k n_k^T`` fixed across
 iterations, so a step is one gather of the corners and one scatter-add of one 3-vector per face
 corner; this beat a sorted ``segment_sum`` and a dense vertex-by-incident-face table on CPU
