@@ -74,7 +74,7 @@ def core_section() -> list[str]:
     result = load("core")
     if not result:
         return []
-    rows = result["rows"]
+    rows = [r for r in result["rows"] if r.get("faces")]  # whole-process rows of no mesh are the CLI's
     meshes = list(dict.fromkeys(r["mesh"] for r in rows))
     faces = {r["mesh"]: r["faces"] for r in rows}
     default_patches = result.get("options", {}).get("patch_faces")
