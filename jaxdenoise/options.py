@@ -7,6 +7,7 @@ line can show its defaults and check its arguments and output paths without load
 
 from __future__ import annotations
 
+import numbers
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -75,6 +76,10 @@ class DenoiseOptions:
             raise ValueError(f"refinement must be one of {REFINEMENTS}, got {self.refinement!r}")
         if self.frame_averaging not in FRAME_AVERAGING:
             raise ValueError(f"frame_averaging must be one of {FRAME_AVERAGING}, got {self.frame_averaging!r}")
+        for name, low in (("iterations", 0), ("patch_faces", 1), ("halo_rings", 0), ("seed", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < low:
+                raise ValueError(f"{name} must be a whole number >= {low}, got {value!r}")
         bound = self.noise_bound
         if bound is not None and (isinstance(bound, bool) or not isinstance(bound, (int, float)) or not bound >= 0
                                   or bound == float("inf")):

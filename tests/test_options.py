@@ -19,6 +19,9 @@ def test_defaults_are_denoise_s_and_the_paper_s_constants():
 @pytest.mark.parametrize("field, value, message", [
     ("refinement", "median", "refinement must be one of"),
     ("frame_averaging", "random", "frame_averaging must be one of"),
+    ("iterations", -1, "iterations must be a whole number >= 0, got -1"),
+    ("patch_faces", 0, "patch_faces must be a whole number >= 1, got 0"),
+    ("halo_rings", 1.5, "halo_rings must be a whole number >= 0, got 1.5"),
 ])
 def test_unknown_choices_are_refused_with_the_known_ones(field, value, message):
     with pytest.raises(ValueError, match=message):
