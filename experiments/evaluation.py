@@ -22,7 +22,7 @@ import trimesh
 
 from jaxdenoise import baselines, metrics, mesh, noise, pipeline, refinement, unet, vertex_update
 from jaxdenoise.facet_graph import facet_graph
-from jaxdenoise.training import TrainingMesh
+from jaxdenoise.training import TrainingMesh, cascade
 
 # A few points per baseline, around the documented grids' best values on the shared training
 # meshes, so that tuning takes seconds in the CPU-sized run ("full" uses each baseline's grid).
@@ -168,18 +168,21 @@ def evaluate_bundled(cases: Sequence[TestCase], params, network: unet.UNetConfig
 
 
 def crease_errors(params, network: unet.UNetConfig, meshes: Sequence[TrainingMesh],
-                  crease_degrees: float = 30.0) -> dict[str, dict]:
+                  crease_degrees: float = 30.0, first_stage=None) -> dict[str, dict]:
     """What a network does to clean meshes at their creases: ``{mesh name: {"near", "away",
     "faces", "crease_faces"}}``, the mean angle in degrees between the raw normals predicted from
     the clean mesh itself and its own normals, over the faces next to a crease (a facet-graph
     neighbour whose normal is over ``crease_degrees`` away, :func:`jaxdenoise.metrics.crease_angles`)
-    and over the others. A mesh with no crease face gets NaN there. Degenerate faces are left out."""
+    and over the others. A mesh with no crease face gets NaN there. Degenerate faces are left out.
+    With ``first_stage`` (``(params, network)`` of a cascade's first stage), the network sees what
+    that stage makes of the clean mesh (:func:`jaxdenoise.training.cascade.first_stage`)."""
     out = {}
     for m in meshes:
         truth = mesh.face_normals_and_areas(m.vertices, m.faces)[0]
         g = facet_graph(m.faces, kind="extended")
         near = metrics.crease_angles(truth, np.asarray(g.senders), np.asarray(g.receivers)) > crease_degrees
-        clean = trimesh.Trimesh(vertices=m.vertices, faces=m.faces, process=False)
+        seen = m.vertices if first_stage is None else cascade.first_stage(m.vertices, m.faces, None, first_stage)
+        clean = trimesh.Trimesh(vertices=seen, faces=m.faces, process=False)
         errors = metrics.angular_errors_of_normals(pipeline.predict_normals(mesh.prepare(clean), params, network), truth)
         defined = np.linalg.norm(truth, axis=1) > 0
         part = lambda mask: float(errors[mask].mean()) if mask.any() else float("nan")  # noqa: E731

@@ -34,7 +34,10 @@ from pathlib import Path
 
 from experiments import evaluation
 from experiments.configs import ExperimentConfig, bundled, get_config, override, validate
-from jaxdenoise import pipeline, training, weights
+import numpy as np
+
+from jaxdenoise import mesh, metrics, patches, pipeline, refinement, training, weights
+from jaxdenoise.training import cascade, examples
 
 REPO = Path(__file__).resolve().parent.parent
 STEPS = 1_500
@@ -47,6 +50,9 @@ SAMPLED_FACES = 2_000
 # crease for the crease error.
 CREASE_DEGREES = 30.0
 RESULTS_NAME = "research"
+# The cascade's first stage (arm 4): the reference arm's model, committed; relative to the
+# checkout, where the command runs.
+REFERENCE_MODEL = "experiments/checkpoints/research/reference/model.msgpack"
 
 
 @dataclass(frozen=True)
@@ -87,6 +93,9 @@ ARMS = (
         train={"pool_size": 64, "refresh_every": 10**9}),
     Arm("he_zero_bias", "He weights with every bias and assignment constant started at zero",
         network={"bias_init": "zero"}),
+    Arm("cascade", "a second network of the family, from scratch, trained on what the reference arm's model and "
+        "the vertex update make of each example (TrainConfig.cascade_from, beyond the paper)",
+        train={"cascade_from": REFERENCE_MODEL}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
@@ -117,7 +126,12 @@ def arm_config(arm: Arm, base: ExperimentConfig) -> ExperimentConfig:
     if unknown:
         raise ValueError(f"arm {arm.name}: unknown or misplaced training fields {', '.join(unknown)}")
     network = base.train.network.replace(**arm.network)
-    return base.replace_train(network=network, **arm.train)
+    train = dict(arm.train)
+    if train.get("cascade_from") and not os.path.isabs(train["cascade_from"]):
+        # A file of this checkout, named from the working folder (the plain relative path when the
+        # command runs at the checkout's root, as the queue does, so a resumed run names it alike).
+        train["cascade_from"] = os.path.relpath(REPO / train["cascade_from"])
+    return base.replace_train(network=network, **train)
 
 
 def arm_folder(root: Path, name: str) -> Path:
@@ -166,6 +180,43 @@ def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int) 
             rows.append({"metric": metric, "value": sum(values) / len(values), "unit": "deg", "mesh": "mean",
                          "meshes": len(values), **common})
     rows.append({"metric": "wall_s", "value": wall_s, "unit": "s", "steps": steps, **common})
+    return rows
+
+
+# What the cascade is weighed against: the first stage alone, then with the hand-made refinement
+# it would replace, then with the second stage (and its vertex update) instead.
+CASCADE_PIPELINES = ("first stage", "first stage + adaptive refinement", "first stage + second stage")
+
+
+def cascade_rows(arm: Arm, config: training.TrainConfig, held_back, first, second, stream=None) -> list[dict]:
+    """The face normals' error (degrees, against the clean mesh) on the validation draws after the
+    vertex update, for each of :data:`CASCADE_PIPELINES`: rows per mesh and level, then their means.
+    Each pipeline sees the draw's faces only (the patch), as the first stage does in training."""
+    common = {"arm": arm.name, "changed": arm.changed}
+    errors = {name: [] for name in CASCADE_PIPELINES}
+    rows = []
+    for m, level, noisy, face_ids, _ in examples.validation_draws(held_back, config):
+        ids = np.arange(m.n_faces) if face_ids is None else np.asarray(face_ids)
+        _, sub_faces, vertex_ids = patches.submesh(m.vertices, m.faces, ids)
+        truth = mesh.face_normals_and_areas(m.vertices, m.faces)[0][ids]
+        defined = np.linalg.norm(truth, axis=1) > 0
+        after_first = cascade.first_stage(noisy, m.faces, face_ids, first)
+        results = {
+            "first stage": after_first[vertex_ids],
+            "first stage + adaptive refinement": refinement.run("adaptive", after_first[vertex_ids], sub_faces),
+            "first stage + second stage": cascade.first_stage(after_first, m.faces, face_ids, second)[vertex_ids],
+        }
+        for name, vertices in results.items():
+            normals = mesh.face_normals_and_areas(vertices, sub_faces)[0]
+            value = float(metrics.angular_errors_of_normals(normals, truth)[defined].mean())
+            errors[name].append(value)
+            rows.append({"metric": "validation_after_update_deg", "value": value, "unit": "deg", "pipeline": name,
+                         "mesh": m.name, "level": level, "faces": int(len(ids)), **common})
+    for name, values in errors.items():
+        mean = float(np.mean(values))
+        print(f"  {name}: {mean:.2f} deg after the vertex update", file=stream or sys.stdout, flush=True)
+        rows.append({"metric": "validation_after_update_deg", "value": mean, "unit": "deg", "pipeline": name,
+                     "mesh": "mean", "examples": len(values), **common})
     return rows
 
 
@@ -222,12 +273,15 @@ def run_arm(arm: Arm, base: ExperimentConfig, root: Path, stream=None) -> list[d
         sessions.append({"from_step": done_before, "to_step": result.state.step, "wall_s": result.seconds})
     _write_atomic(run_file, json.dumps({"arm": arm.name, "changed": arm.changed, "sessions": sessions,
                                         "config": training.config_to_dict(config)}, indent=2) + "\n")
+    first = None if config.train.cascade_from is None else cascade.load_stage(config.train.cascade_from)
     creases = evaluation.crease_errors(result.params, config.train.network, cad_meshes(train_meshes),
-                                       CREASE_DEGREES)
+                                       CREASE_DEGREES, first_stage=first)
     for name, errors in creases.items():
         print(f"  clean {name}: near creases {errors['near']:.2f} deg, away {errors['away']:.2f}", file=stream,
               flush=True)
     rows = arm_rows(arm, result.history, creases, sum(s["wall_s"] for s in sessions), result.state.step)
+    if first is not None:
+        rows += cascade_rows(arm, config.train, held_back, first, (result.params, config.train.network), stream)
     record(results_path(root), rows, arm.name, training.config_to_dict(base))
     return rows
 

@@ -4,6 +4,7 @@ stream they share, and a tiny run of two arms that writes their rows and resumes
 import contextlib
 import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -74,3 +75,21 @@ def test_two_arms_run_write_their_rows_and_a_rerun_continues(tmp_path):
     assert any(r["arm"] == "bilateral_edges" for r in rows)  # the other arm's rows are kept
     sessions = json.loads((tmp_path / "experiments/checkpoints/research/reference/run.json").read_text())["sessions"]
     assert [(s["from_step"], s["to_step"]) for s in sessions] == [(0, 2), (2, 3)]
+
+
+def test_the_cascade_arm_runs_on_the_reference_model_and_weighs_itself_against_the_refinement(tmp_path):
+    arm = research.arm_named("cascade")
+    train = research.arm_config(arm, get_config("test")).train
+    assert Path(train.cascade_from).resolve() == (research.REPO / research.REFERENCE_MODEL).resolve()
+    argv = ["cascade", "--base", "test", "--root", str(tmp_path), "--set", "train.steps=2"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert research.main(argv) == 0
+    rows = json.loads((tmp_path / "benchmarks" / "results" / "research.json").read_text())["rows"]
+    after = [r for r in rows if r["metric"] == "validation_after_update_deg"]
+    means = {r["pipeline"]: r["value"] for r in after if r["mesh"] == "mean"}
+    assert set(means) == set(research.CASCADE_PIPELINES)
+    assert all(0 < v < 90 for v in means.values())
+    # One row per validation draw and pipeline, each mean the mean of its rows.
+    for name, mean in means.items():
+        values = [r["value"] for r in after if r["pipeline"] == name and r["mesh"] != "mean"]
+        assert len(values) > 0 and np.isclose(np.mean(values), mean)

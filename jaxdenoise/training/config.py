@@ -96,6 +96,9 @@ class TrainConfig:
       impulsive_fraction: the share of fresh-noise training examples drawn as impulsive noise
         instead (``noise_kind="impulsive"`` of :func:`jaxdenoise.noise.displacements`: a tenth of
         the vertices moved, at the drawn strength). 0 by default.
+      cascade_from: a model file whose network and vertex update first denoise every example's
+        input (training and validation), so that this run trains the second stage of a cascade
+        (:mod:`jaxdenoise.training.cascade`; not in the paper). None by default.
     """
 
     steps: int = 20_000
@@ -134,6 +137,7 @@ class TrainConfig:
     clean_fraction: float = 0.0
     train_strengths: tuple[float, ...] = ()
     impulsive_fraction: float = 0.0
+    cascade_from: str | None = None
 
     def __post_init__(self):
         for name in ("clean_fraction", "impulsive_fraction"):
@@ -144,6 +148,10 @@ class TrainConfig:
             if isinstance(strength, bool) or not isinstance(strength, numbers.Real) or not 0.0 < strength <= 2.0:
                 raise ValueError(f"train_strengths must hold noise strengths in (0, 2] mean edge lengths, got "
                                  f"{strength!r} in {self.train_strengths}")
+        if self.cascade_from is not None and not (isinstance(self.cascade_from, str) and self.cascade_from):
+            raise ValueError(f"cascade_from must name a model file, got {self.cascade_from!r}")
+        if self.cascade_from is not None and self.unregistered:
+            raise ValueError("cascade_from is implemented for the angle loss only")
         if not isinstance(self.frame_sign_flips, bool):
             raise ValueError(f"frame_sign_flips must be True or False, got {self.frame_sign_flips!r}")
         if self.frame_sign_flips and self.network.frame != "principal_axes":

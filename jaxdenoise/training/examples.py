@@ -25,6 +25,7 @@ import trimesh
 
 from jaxdenoise import features, graph, mesh, metrics, noise, patches, vertex_update
 from jaxdenoise.facet_graph import facet_graph
+from jaxdenoise.training import cascade
 from jaxdenoise.training.config import TrainConfig
 
 
@@ -350,16 +351,16 @@ class ExampleSource:
         if m.n_faces > config.patch_faces:
             g, matrix = self._adjacency(index)
             face_ids = patches.training_patch(g, config.patch_faces, rng, matrix)
+        noisy = _first_stage(noisy, m.faces, face_ids, config)
         return make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, int(rng.integers(2**31)),
                             m.name, level, source, _chamfer_points(config), config.chamfer_target,
                             config.network.border_channel)
 
 
-def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> list[Example]:
-    """Fixed examples of held-back meshes: one fresh noise draw per mesh and level (a mesh with its
-    own levels, such as a scan: its stored noisy version of each), no rotation, cut to one fixed
-    patch above ``validation_patch_faces``."""
-    out = []
+def validation_draws(meshes: Sequence[TrainingMesh], config: TrainConfig):
+    """Yields ``(mesh, level, noisy positions, face_ids or None, source)`` for each held-back mesh
+    and level: one fresh noise draw per mesh and level (a mesh with its own levels, such as a scan:
+    its stored noisy version of each), cut to one fixed patch above ``validation_patch_faces``."""
     for i, m in enumerate(meshes):
         for j, level in enumerate(config.levels if m.levels is None else m.levels):
             rng = np.random.default_rng([config.seed, 11, i, j])
@@ -372,10 +373,24 @@ def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> 
                 g = facet_graph(m.faces, config.graph_kind)
                 face_ids = patches.training_patch(g, config.validation_patch_faces, rng)
             source = "real" if m.levels is not None and level in m.noisy else "fresh"
-            out.append(make_example(m.vertices + offset, m.vertices, m.faces, face_ids, config.graph_kind, 0,
-                                    m.name, level, source, _chamfer_points(config), config.chamfer_target,
-                                    config.network.border_channel))
-    return out
+            yield m, level, m.vertices + offset, face_ids, source
+
+
+def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> list[Example]:
+    """Fixed examples of held-back meshes (:func:`validation_draws`), not rotated; in a cascade,
+    what its first stage makes of each."""
+    return [make_example(_first_stage(noisy, m.faces, face_ids, config), m.vertices, m.faces, face_ids,
+                         config.graph_kind, 0, m.name, level, source, _chamfer_points(config), config.chamfer_target,
+                         config.network.border_channel)
+            for m, level, noisy, face_ids, source in validation_draws(meshes, config)]
+
+
+def _first_stage(noisy: np.ndarray, faces: np.ndarray, face_ids, config: TrainConfig) -> np.ndarray:
+    """The input of an example: ``noisy`` itself, or in a cascade (``config.cascade_from``) what
+    the first stage makes of the example's faces."""
+    if config.cascade_from is None:
+        return noisy
+    return cascade.first_stage(noisy, faces, face_ids, cascade.load_stage(config.cascade_from))
 
 
 def _chamfer_points(config: TrainConfig) -> int:

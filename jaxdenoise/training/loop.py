@@ -16,7 +16,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxdenoise.training import batch as batches
-from jaxdenoise.training import distributed
+from jaxdenoise.training import cascade, distributed
 from jaxdenoise.training.checkpoint import TrainState, init_state, initial_params, load_checkpoint, save_checkpoint
 from jaxdenoise.training.config import TrainConfig, config_from_dict, config_to_dict
 from jaxdenoise.training.examples import ExamplePool, ExampleSource, TrainingMesh, validation_examples
@@ -99,6 +99,8 @@ def train(
         share, as ``experiments.synthetic`` does), to train on as they are.
     """
     distribution = distributed.Distribution() if distribution is None else distribution
+    if config.cascade_from is not None:
+        cascade.check_stage(config.cascade_from)
     local_devices = distributed.local_devices_used(distribution, config)
     batched = config.batch > 1 or local_devices > 1 or jax.process_count() > 1
     distributed.check_same_run(config, {"devices_per_process": local_devices})
