@@ -13,10 +13,10 @@ CHECKPOINT = configs.Path(__file__).resolve().parent.parent / "experiments" / "c
 
 
 def test_every_module_of_the_folder_is_a_configuration():
-    assert configs.names() == ["bundled", "default", "paper", "scans", "test", "unregistered"]
+    assert configs.names() == ["bundled", "cascade", "default", "paper", "scans", "test", "unregistered"]
     for name in configs.names():
         assert isinstance(configs.get_config(name), configs.ExperimentConfig)
-    with pytest.raises(ValueError, match="unknown configuration 'nope'; expected one of bundled, default"):
+    with pytest.raises(ValueError, match="unknown configuration 'nope'; expected one of bundled, cascade, default"):
         configs.get_config("nope")
 
 

@@ -5,6 +5,7 @@
     paper         the reference's training setting on the CNR training meshes
     bundled       the network bundled with the package and the stages that trained it
     scans         the bundled network with the border channel, fine-tuned with simulated scans
+    cascade       a second stage for the bundled model, trained on what the bundled model leaves
     unregistered  the CPU-sized run of ``python -m experiments.unregistered``
 
 Any field can be changed from the command line with ``--set PATH=VALUE`` (frozen dataclasses,

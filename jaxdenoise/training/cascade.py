@@ -9,21 +9,26 @@ being trained then learns to correct the first stage's output, the job that the 
 refinement (:mod:`jaxdenoise.refinement`) does today.
 
 The first stage sees a training patch as a mesh of its own (as a patch of :func:`denoise` sees
-only its faces): only the patch's vertices move, each by the patch's faces alone.
+only its faces): only the patch's vertices move, each by the patch's faces alone. It runs the
+network as :func:`jaxdenoise.pipeline.predict_normals` does on a mesh of one patch, with the
+product's graph kind, seed and no frame averaging (training never imports the pipeline).
 """
 
 from __future__ import annotations
 
 import functools
 import os
+from functools import partial
 
+import jax
 import numpy as np
 import trimesh
 
-from jaxdenoise import mesh, patches, vertex_update, weights
+from jaxdenoise import features, graph, mesh, patches, unet, vertex_update, weights
 from jaxdenoise.options import DENOISE_ITERATIONS, DenoiseOptions
 
 Stage = tuple  # (params, jaxdenoise.unet.UNetConfig)
+_INFERENCE = DenoiseOptions()  # the graph kind and seed that denoise uses
 
 
 @functools.lru_cache(maxsize=4)
@@ -37,25 +42,32 @@ def first_stage(noisy: np.ndarray, faces: np.ndarray, face_ids: np.ndarray | Non
     """``noisy [n_vertex, 3]`` with the vertices of ``faces[face_ids]`` (every face when None)
     moved by the stage's network and ``iterations`` of the vertex update; a new array, every other
     vertex as it was. The same steps as ``denoise(..., DenoiseOptions(refinement="none",
-    noise_bound=None))`` on that (sub)mesh."""
-    from jaxdenoise import pipeline  # the product's inference; imported here to keep training's imports light
-
+    noise_bound=None))`` on that (sub)mesh, when it fits in one of denoise's patches."""
     params, network = stage
     noisy = np.asarray(noisy, dtype=np.float64)
     if face_ids is None:
         sub_vertices, sub_faces, vertex_ids = noisy, np.asarray(faces), np.arange(len(noisy))
     else:
         sub_vertices, sub_faces, vertex_ids = patches.submesh(noisy, np.asarray(faces), face_ids)
-    part = trimesh.Trimesh(vertices=sub_vertices, faces=sub_faces, process=False)
-    prepared = mesh.prepare(part).without_repeated_faces()
+    prepared = mesh.prepare(trimesh.Trimesh(vertices=sub_vertices, faces=sub_faces, process=False))
+    prepared = prepared.without_repeated_faces()
     out = noisy.copy()
     if prepared.too_small or prepared.border.all():  # denoise leaves such a mesh as it is
         return out
-    options = DenoiseOptions(iterations=iterations, refinement="none", noise_bound=None)
-    normals = pipeline.predict_normals(prepared, params, network, options)
+    inputs = features.network_inputs(prepared.vertices, prepared.faces, _INFERENCE.graph_kind, _INFERENCE.seed,
+                                     prepared.border if network.border_channel else None)
+    predicted = np.asarray(_apply(params, inputs.features, graph.to_device(inputs.hierarchy), network))
+    normals = np.empty((len(inputs.order), 3))
+    normals[inputs.order] = predicted[: len(inputs.order)]
     moved = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=iterations)
     out[vertex_ids] = prepared.to_trimesh(np.asarray(moved), sub_faces, sub_vertices).vertices
     return out
+
+
+@partial(jax.jit, static_argnames="network")
+def _apply(params, inputs, hierarchy, network):
+    # As inference runs it: no recomputation (it saves memory in reverse mode only).
+    return unet.apply(params, inputs, hierarchy, network.replace(checkpoint=False))
 
 
 def check_stage(path: str) -> None:
