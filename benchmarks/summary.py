@@ -197,7 +197,10 @@ def quality_section() -> list[str]:
                                 "default"),
                                ("quality_scan_model", "The bundled scan model (`--model scan`) on the same bars", "scan"),
                                ("quality_scans_control", "Its control: the same 600 steps without the scans", None),
-                               ("quality_continue1200", "The control's stage at 1,200 steps", None)):
+                               ("quality_continue1200", "The control's stage at 1,200 steps", None),
+                               ("quality_stage_clean", "The control's stage with a sixth of the examples clean",
+                                None),
+                               ("quality_cascade", "The bundled model with a second stage (config cascade)", None)):
         result = load(name)
         if not result:
             continue
@@ -464,6 +467,19 @@ def research_section() -> list[str]:
                                      "clean CAD, away", "wall (min)"], body)
 
 
+def validation_levels_section() -> list[str]:
+    result = load("validation_levels")
+    if not result:
+        return []
+    means = [r for r in result["rows"] if r["mesh"] == "mean"]
+    levels = list(dict.fromkeys(r["level"] for r in means))
+    body = [[model] + [f"{value(means, model=model, level=level):.3f}" for level in levels]
+            for model in dict.fromkeys(r["model"] for r in means)]
+    return section("Models on the held-back training meshes, by level", "validation_levels", result,
+                   f"The raw normals' mean angle (degrees) on the draws training validates on "
+                   f"({', '.join(result.get('meshes', []))}), per level.") + table(["model"] + levels, body)
+
+
 def scans_gt_section() -> list[str]:
     result = load("scans_gt")
     if not result:
@@ -486,7 +502,7 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             baselines_section, quality_section, options_section, refinement_section, scans_section,
             clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, research_section,
-            scans_gt_section)
+            validation_levels_section, scans_gt_section)
 
 
 def render() -> str:
