@@ -1,6 +1,6 @@
 """The bundled model against the issue's quality bars, on the same test cases as the baselines.
 
-    python -m benchmarks.bench_quality [--model PATH] [--draws 3] [--iterations N]
+    python -m benchmarks.bench_quality [--model PATH] [--first-stage PATH] [--draws 3] [--iterations N]
         [--frame-averaging none|signs] [--refinement adaptive|bilateral|none] [--name NAME]
 
 ``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
@@ -11,6 +11,9 @@ after ``denoise``'s steps (one pass of the network, the vertex update, the refin
 option ``denoise``'s default unless given), by mean angular error and vertex-to-surface
 distance, and the flat share of the mesh after the update, on which the adaptive refinement
 decides. ``--refinement none`` is the paper's pipeline (``--name quality_without_refinement``).
+With ``--first-stage``, a cascade (:mod:`jaxdenoise.training.cascade`): that model's network and
+the vertex update run first, and ``--model`` runs on their output; the noise bound still measures
+every displacement from the noisy input.
 The bars and how they are met: :mod:`benchmarks.quality_bars`.
 
 Writes ``benchmarks/results/NAME.json`` (every case, then one ``bar_*`` row per bar with
@@ -20,6 +23,7 @@ Writes ``benchmarks/results/NAME.json`` (every case, then one ``bar_*`` row per 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import time
 from collections import defaultdict
@@ -37,6 +41,9 @@ from jaxdenoise.datasets import CNRDataset
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
+    parser.add_argument("--first-stage", type=Path,
+                        help="a cascade's first stage (a model file or checkpoint): its network and the vertex "
+                             "update run first, and --model is the second stage on their output")
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
     parser.add_argument("--iterations", type=int, default=pipeline.DenoiseOptions().iterations,
@@ -62,6 +69,11 @@ def main(argv=None) -> int:
     if config.multi_scale:
         parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "
                      "denoise's default (experiments.unregistered scores multi-scale ones)")
+    first = None
+    if args.first_stage is not None:
+        first_params, first_config, first_about = model_and_about(args.first_stage)
+        first = (first_params, first_config)
+        described = f"{first_about['model']}, then {described}"
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
     bilateral = baselines.get("bilateral")
@@ -72,8 +84,14 @@ def main(argv=None) -> int:
         # What denoise does, with the raw normals kept for scoring: one network pass, not two.
         start = time.perf_counter()
         prepared = mesh.prepare(noisy)
-        raw = pipeline.predict_normals(prepared, params, config, options)
-        vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, raw, iterations=options.iterations)
+        seen = prepared
+        if first is not None:  # a cascade: the second network sees what the first and the update made
+            moved = vertex_update.update_vertices(prepared.vertices, prepared.faces,
+                                                  pipeline.predict_normals(prepared, *first, options),
+                                                  iterations=options.iterations)
+            seen = dataclasses.replace(prepared, vertices=np.asarray(moved))
+        raw = pipeline.predict_normals(seen, params, config, options)
+        vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, raw, iterations=options.iterations)
         update_seconds = time.perf_counter() - start
         # What the adaptive refinement decides on (recorded for every refinement, outside the timing).
         flat = refinement.flat_share(vertices, prepared.faces)
@@ -117,6 +135,8 @@ def main(argv=None) -> int:
         run(pair.name, pair.noisy, pair.original, index, diagonal, pair.level, "file", "real")
 
     rows += bars(rows, names)
+    if first is not None:
+        about = {**about, "first_stage": first_about}
     extra = {**about, "network": config.to_dict(), "draws": args.draws, "iterations": options.iterations,
              "frame_averaging": options.frame_averaging, "refinement": options.refinement,
              "noise_bound": options.noise_bound}

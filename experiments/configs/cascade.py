@@ -12,22 +12,9 @@ weights, step 0 is the bundled network applied twice.
 
 from experiments.configs import ExperimentConfig
 from experiments.configs.bundled import get_config as bundled_config
-
-BUNDLED_MODEL = "jaxdenoise/weights/model.msgpack"
+from experiments.configs.scans import BUNDLED_MODEL, short_stage
 
 
 def get_config() -> ExperimentConfig:
     bundled = bundled_config()
-    train = bundled.train.replace(
-        steps=600,
-        learning_rate=5e-5,
-        schedule="cosine",
-        patch_faces=8_000,
-        sampled_faces=2_000,
-        validation_every=200,
-        refresh_every=2,
-        example_seed=11,
-        init_from=BUNDLED_MODEL,
-        cascade_from=BUNDLED_MODEL,
-    )
-    return bundled.replace(train=train)
+    return bundled.replace(train=short_stage(bundled.train, cascade_from=BUNDLED_MODEL))

@@ -12,24 +12,21 @@ rays, one draw each); the three held-back meshes' scans join the validation. Sco
 """
 
 from experiments.configs import ExperimentConfig
+from jaxdenoise.training import TrainConfig
 from experiments.configs.bundled import get_config as bundled_config
 
 BUNDLED_MODEL = "jaxdenoise/weights/model.msgpack"
 
 
+def short_stage(train: TrainConfig, **changes) -> TrainConfig:
+    """``train`` as a short stage from the bundled model: 600 steps at 5e-5 (cosine) on 8k-face
+    patches (the last bundled stage used 20k), then ``changes``. Config ``cascade`` shares it."""
+    return train.replace(steps=600, learning_rate=5e-5, schedule="cosine", patch_faces=8_000, sampled_faces=2_000,
+                         validation_every=200, refresh_every=2, example_seed=11, init_from=BUNDLED_MODEL,
+                         **changes)
+
+
 def get_config() -> ExperimentConfig:
     bundled = bundled_config()
     network = bundled.train.network.replace(border_channel=True, in_features=7)
-    train = bundled.train.replace(
-        steps=600,
-        learning_rate=5e-5,
-        schedule="cosine",
-        patch_faces=8_000,
-        sampled_faces=2_000,
-        validation_every=200,
-        refresh_every=2,
-        example_seed=11,
-        network=network,
-        init_from=BUNDLED_MODEL,
-    )
-    return bundled.replace(train=train, scan_views=3)
+    return bundled.replace(train=short_stage(bundled.train, network=network), scan_views=3)
