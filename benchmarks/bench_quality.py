@@ -1,7 +1,7 @@
 """The bundled model against the issue's quality bars, on the same test cases as the baselines.
 
-    python -m benchmarks.bench_quality [--model PATH] [--first-stage PATH] [--draws 3] [--iterations N]
-        [--frame-averaging none|signs] [--refinement adaptive|bilateral|none] [--name NAME]
+    python -m benchmarks.bench_quality [--model PATH] [--first-stage PATH] [--adaptive-from NAME] [--draws 3]
+        [--iterations N] [--frame-averaging none|signs] [--refinement adaptive|bilateral|none] [--name NAME]
 
 ``--model`` takes a model file or a training checkpoint (default: the weights bundled with the
 package). Every ``synthetic/test`` original gets ``--draws`` fresh noise draws per level with the
@@ -13,7 +13,9 @@ distance, and the flat share of the mesh after the update, on which the adaptive
 decides. ``--refinement none`` is the paper's pipeline (``--name quality_without_refinement``).
 With ``--first-stage``, a cascade (:mod:`jaxdenoise.training.cascade`): that model's network and
 the vertex update run first, and ``--model`` runs on their output; the noise bound still measures
-every displacement from the noisy input.
+every displacement from the noisy input. ``--adaptive-from NAME``: a model other than the bundled
+one, scored with the adaptive refinement that ``bench_refinement --model ... --name NAME`` chose
+for it on the training meshes, as ``ADAPTIVE`` was chosen for the bundled model.
 The bars and how they are met: :mod:`benchmarks.quality_bars`.
 
 Writes ``benchmarks/results/NAME.json`` (every case, then one ``bar_*`` row per bar with
@@ -24,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import sys
 import time
 from collections import defaultdict
@@ -44,6 +47,9 @@ def main(argv=None) -> int:
     parser.add_argument("--first-stage", type=Path,
                         help="a cascade's first stage (a model file or checkpoint): its network and the vertex "
                              "update run first, and --model is the second stage on their output")
+    parser.add_argument("--adaptive-from", type=result_name, metavar="NAME",
+                        help="the adaptive refinement's threshold and settings as bench_refinement chose them for "
+                             "this model (benchmarks/results/NAME.json) instead of jaxdenoise.refinement.ADAPTIVE")
     parser.add_argument("--draws", type=int, default=3)
     parser.add_argument("--test-meshes", help="comma-separated subset of synthetic/test")
     parser.add_argument("--iterations", type=int, default=pipeline.DenoiseOptions().iterations,
@@ -69,6 +75,7 @@ def main(argv=None) -> int:
     if config.multi_scale:
         parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "
                      "denoise's default (experiments.unregistered scores multi-scale ones)")
+    adaptive = refinement.ADAPTIVE if args.adaptive_from is None else chosen_adaptive(args.adaptive_from)
     first = None
     if args.first_stage is not None:
         first_params, first_config, first_about = model_and_about(args.first_stage)
@@ -96,7 +103,7 @@ def main(argv=None) -> int:
         # What the adaptive refinement decides on (recorded for every refinement, outside the timing).
         flat = refinement.flat_share(vertices, prepared.faces)
         start_refinement = time.perf_counter()
-        vertices = refinement.run(options.refinement, vertices, prepared.faces)
+        vertices = refinement.run(options.refinement, vertices, prepared.faces, adaptive=adaptive)
         if options.noise_bound is not None:  # as denoise does: do no harm
             vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
@@ -139,13 +146,26 @@ def main(argv=None) -> int:
         about = {**about, "first_stage": first_about}
     extra = {**about, "network": config.to_dict(), "draws": args.draws, "iterations": options.iterations,
              "frame_averaging": options.frame_averaging, "refinement": options.refinement,
-             "noise_bound": options.noise_bound}
+             "noise_bound": options.noise_bound, "adaptive": adaptive, "adaptive_from": args.adaptive_from}
     path = write_results(args.name, rows, extra)
     (RESULTS / f"{args.name}.md").write_text(markdown(
         rows, f"{described}; {options.iterations} vertex-update iterations, frame averaging {options.frame_averaging}"
-        f", refinement {options.refinement}"))
+        f", refinement {options.refinement}"
+        + ("" if args.adaptive_from is None else f" as bench_refinement chose it for this model ({args.adaptive_from})")))
     print(f"wrote {path} and {RESULTS / (args.name + '.md')}")
     return 0
+
+
+def chosen_adaptive(name: str) -> dict:
+    """The adaptive refinement that ``bench_refinement --name NAME`` chose (its threshold and its
+    flat and general settings), from ``benchmarks/results/NAME.json``."""
+    path = RESULTS / f"{name}.json"
+    if not path.is_file():
+        raise SystemExit(f"--adaptive-from {name}: no {path}; run python -m benchmarks.bench_refinement --name {name}")
+    row = next((r for r in json.loads(path.read_text())["rows"] if r["metric"] == "adaptive_angular_error_mean"), None)
+    if row is None:
+        raise SystemExit(f"--adaptive-from {name}: {path} has no adaptive_angular_error_mean row")
+    return {"threshold": row["threshold"], "flat": row["flat"], "general": row["general"]}
 
 
 def markdown(rows: list[dict], described: str) -> str:

@@ -103,30 +103,34 @@ def adaptive_setting(vertices: np.ndarray, faces: np.ndarray, adaptive: dict = A
     return adaptive["flat"] if flat_share(vertices, faces, dual) > adaptive["threshold"] else adaptive["general"]
 
 
-def refine_adaptive(vertices: np.ndarray, faces: np.ndarray, graph=None, dual=None, direction=None) -> np.ndarray:
+def refine_adaptive(vertices: np.ndarray, faces: np.ndarray, graph=None, dual=None, direction=None,
+                    adaptive: dict = ADAPTIVE) -> np.ndarray:
     """:func:`refine` at the setting :func:`adaptive_setting` chooses for the mesh ``(vertices,
     faces)``, the mesh after the vertex update; the inputs are not modified. ``graph`` and
     ``dual``: the mesh's extended and dual facet graphs, where the caller has them already;
-    ``direction``: as in :func:`refine`."""
+    ``direction``: as in :func:`refine`; ``adaptive``: the threshold and settings (a benchmark
+    scoring another model passes the ones chosen for it)."""
     if graph is None:  # both graphs from one sparse product, once the mesh is known to be valid
         mesh.validate(np.asarray(vertices, dtype=np.float64), np.asarray(faces))
         graph, dual = facet_graph.extended_and_dual(np.asarray(faces))
-    setting = adaptive_setting(vertices, faces, dual=dual)
+    setting = adaptive_setting(vertices, faces, adaptive, dual=dual)
     if setting is None:  # the benchmark may choose no refinement for one side
         return np.array(vertices, dtype=np.float64)
     return refine(vertices, faces, graph=graph, direction=direction, **setting)
 
 
-def run(refinement: str, vertices: np.ndarray, faces: np.ndarray, graphs=None, direction=None) -> np.ndarray:
+def run(refinement: str, vertices: np.ndarray, faces: np.ndarray, graphs=None, direction=None,
+        adaptive: dict = ADAPTIVE) -> np.ndarray:
     """The refinement named ``refinement`` (one of :data:`REFINEMENTS`) of the mesh after the
     vertex update; ``"none"`` returns the vertices as they are (the paper's pipeline).
     ``graphs``: ``facet_graph.extended_and_dual(faces)``, where the caller has them already;
-    ``direction``: viewing rays the refinement's vertex update keeps vertices on (:func:`refine`)."""
+    ``direction``: viewing rays the refinement's vertex update keeps vertices on (:func:`refine`);
+    ``adaptive``: as in :func:`refine_adaptive`."""
     graph, dual = (None, None) if graphs is None else graphs
     if refinement == "bilateral":
         return refine(vertices, faces, graph=graph, direction=direction, **REFINEMENT)
     if refinement == "adaptive":
-        return refine_adaptive(vertices, faces, graph=graph, dual=dual, direction=direction)
+        return refine_adaptive(vertices, faces, graph=graph, dual=dual, direction=direction, adaptive=adaptive)
     if refinement == "none":
         return np.asarray(vertices, dtype=np.float64)
     raise ValueError(f"refinement must be one of {REFINEMENTS}, got {refinement!r}")

@@ -208,6 +208,11 @@ def test_the_adaptive_refinement_filters_flat_parts_with_the_flat_setting_and_ot
     always_general = dict(adaptive, threshold=1.0, general=dict(sigma_spatial=1.0, sigma_range=0.3,
                                                                 normal_iterations=1, vertex_iterations=2))
     assert refinement.adaptive_setting(vertices, faces, always_general) == always_general["general"]
+    # So does run, given that choice (as a benchmark scoring another model's tuned refinement does).
+    np.testing.assert_allclose(refinement.run("adaptive", vertices, faces, adaptive=always_general),
+                               refinement.refine(vertices, faces, **always_general["general"]), atol=1e-12)
+    assert not np.allclose(refinement.run("adaptive", vertices, faces, adaptive=always_general),
+                           refinement.run("adaptive", vertices, faces))
 
 
 def test_denoise_with_the_adaptive_refinement_is_the_plain_update_then_refine_adaptive(crease_update):
