@@ -199,8 +199,7 @@ def quality_section() -> list[str]:
                                ("quality_scans_control", "Its control: the same 600 steps without the scans", None),
                                ("quality_continue1200", "The control's stage at 1,200 steps", None),
                                ("quality_stage_clean", "The control's stage with a sixth of the examples clean",
-                                None),
-                               ("quality_cascade", "The bundled model with a second stage (config cascade)", None)):
+                                None)):
         result = load(name)
         if not result:
             continue
@@ -468,16 +467,21 @@ def research_section() -> list[str]:
 
 
 def validation_levels_section() -> list[str]:
-    result = load("validation_levels")
-    if not result:
-        return []
-    means = [r for r in result["rows"] if r["mesh"] == "mean"]
-    levels = list(dict.fromkeys(r["level"] for r in means))
-    body = [[model] + [f"{value(means, model=model, level=level):.3f}" for level in levels]
-            for model in dict.fromkeys(r["model"] for r in means)]
-    return section("Models on the held-back training meshes, by level", "validation_levels", result,
-                   f"The raw normals' mean angle (degrees) on the draws training validates on "
-                   f"({', '.join(result.get('meshes', []))}), per level.") + table(["model"] + levels, body)
+    out = []
+    for name, title in (("validation_levels", "Models on the held-back training meshes, by level"),
+                        ("validation_levels_cascade", "A cascade on the held-back training meshes, by level")):
+        result = load(name)
+        if not result:
+            continue
+        means = [r for r in result["rows"] if r["mesh"] == "mean"]
+        levels = list(dict.fromkeys(r["level"] for r in means))
+        body = [[model] + [f"{value(means, model=model, level=level):.3f}" for level in levels]
+                for model in dict.fromkeys(r["model"] for r in means)]
+        out += section(title, name, result,
+                       f"The raw normals' mean angle (degrees) on the draws training validates on "
+                       f"({', '.join(result.get('meshes', []))}), per level; `A -> B`: B on what A and the vertex "
+                       f"update made of each draw.") + table(["model"] + levels, body) + [""]
+    return out
 
 
 def scans_gt_section() -> list[str]:
