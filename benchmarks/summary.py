@@ -199,6 +199,8 @@ def quality_section() -> list[str]:
                                ("quality_scans_control", "Its control: the same 600 steps without the scans", None),
                                ("quality_continue1200", "The control's stage at 1,200 steps", None),
                                ("quality_stage_clean", "The control's stage with a sixth of the examples clean",
+                                None),
+                               ("quality_stage_clean_tuned", "The same with the adaptive refinement chosen for it",
                                 None)):
         result = load(name)
         if not result:
@@ -251,7 +253,9 @@ def adaptive_distance(rows: list[dict], adaptive: dict) -> float:
     return float(np.mean(picked))
 
 
-def refinement_section(name: str = "refinement_train", shown: int = 5) -> list[str]:
+def refinement_section(name: str = "refinement_train", shown: int = 5,
+                       title: str = "Refinement after the vertex update, chosen on the training meshes",
+                       adaptive_is: str = "`denoise`'s default") -> list[str]:
     result = load(name)
     if not result:
         return []
@@ -261,7 +265,7 @@ def refinement_section(name: str = "refinement_train", shown: int = 5) -> list[s
     ranked = sorted(means, key=lambda k: means[k]["value"])
     listed = ranked[:shown] + ([] if "none" in ranked[:shown] else ["none"])
     cases = means["none"]["cases"]
-    out = section("Refinement after the vertex update, chosen on the training meshes", name, result,
+    out = section(title, name, result,
                   f"Mean over {cases} cases ({len(result['meshes'])} training meshes at n1-n3) after "
                   f"{result['vertex_iterations_before']} vertex-update iterations; the best {shown} of "
                   f"{len(ranked) - 1} settings, and none.") + table(
@@ -270,12 +274,18 @@ def refinement_section(name: str = "refinement_train", shown: int = 5) -> list[s
     adaptive = pick(rows, metric="adaptive_angular_error_mean")
     if adaptive:
         a = adaptive[0]
-        out[-1:] = ["", f"Adaptive (`denoise`'s default): {setting_label(a['flat'])} above a flat share of "
+        out[-1:] = ["", f"Adaptive ({adaptive_is}): {setting_label(a['flat'])} above a flat share of "
                     f"{a['threshold']:.3f} ({a['flat_cases']} of {cases} cases), else {setting_label(a['general'])}: "
                     f"{a['value']:.3f} deg, vertex distance {adaptive_distance(rows, a) * 1e3:.3f}. Chosen without "
                     f"the mesh scored: adaptive {value(rows, metric='adaptive_angular_error_mean_left_out'):.3f}, "
                     f"best single setting {value(rows, metric='single_angular_error_mean_left_out'):.3f}.", ""]
     return out
+
+
+def candidate_refinement_section() -> list[str]:
+    return refinement_section("refinement_train_stage_clean",
+                              title="The refinement chosen the same way for a candidate (stage_clean)",
+                              adaptive_is="as chosen for that model")
 
 
 def scans_section() -> list[str]:
@@ -503,7 +513,8 @@ def scans_gt_section() -> list[str]:
 
 
 SECTIONS = (core_section, network_section, vertex_update_section, coarsening_section, train_section,
-            baselines_section, quality_section, options_section, refinement_section, scans_section,
+            baselines_section, quality_section, options_section, refinement_section, candidate_refinement_section,
+            scans_section,
             clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, research_section,
             validation_levels_section, scans_gt_section)
