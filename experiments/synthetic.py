@@ -119,6 +119,9 @@ def describe(config: ExperimentConfig, evaluate: bool = True) -> str:
         test = f"the meshes of {Path(config.data) / 'test'}" + (f" named {', '.join(config.test_names)}" if config.test_names else "")
     text = (f"This run trains a network for {train.steps:,} steps on {fit}, on {train.patch_faces:,}-face patches "
             f"with {train.sampled_faces:,} faces in the loss per step")
+    if train.cascade_from:
+        text += (f", each example first denoised by the network of {train.cascade_from} and the vertex update (the "
+                 f"second stage of a cascade)")
     if not evaluate:
         return text + ", and stops there."
     names = ("every installed baseline" if config.baselines is None else
@@ -142,14 +145,17 @@ def plural(count: int, word: str) -> str:
     return f"{count} {word}" + ("" if count == 1 else "s")
 
 
-def estimate_line(estimate: dict | None, evaluate: bool) -> str:
-    """The estimate's line: the total and its two parts, and that it is an estimate."""
+def estimate_line(estimate: dict | None, evaluate: bool, cascade: bool = False) -> str:
+    """The estimate's line: the total and its two parts, and that it is an estimate (``cascade``:
+    one that leaves out the first stage, whose cost no benchmark measures)."""
     if estimate is None:
         return "No time estimate: benchmarks/results/train.json is missing."
     total = estimate["total"] if evaluate else estimate["train"]
     parts = f"{duration(estimate['train'])} training" + (f", {duration(estimate['evaluate'])} tuning and scoring" if evaluate else "")
-    return (f"Estimated time on this machine: about {duration(total)} ({parts}); an estimate from the rates "
-            "measured in benchmarks/results (train.json, core.json, baselines.json), longer on a loaded machine.")
+    line = (f"Estimated time on this machine: about {duration(total)} ({parts}); an estimate from the rates "
+            "measured in benchmarks/results (train.json, core.json, baselines.json), longer on a loaded machine")
+    # The first stage runs its network and the vertex update on every example the run builds.
+    return line + (", and longer by the first stage of the cascade, which it leaves out." if cascade else ".")
 
 
 def files_written(paths: dict) -> str:
@@ -182,7 +188,7 @@ def train_and_evaluate(config: ExperimentConfig, workdir: str | Path, evaluate: 
         train_meshes, test = share.fit + share.held_back, load_test_meshes(config) if process == 0 else []
     names = evaluation.chosen_baselines(config.baselines) if evaluate else []
     estimate = evaluation.estimate_seconds(config, [m.n_faces for m in train_meshes], [m.n_faces for m in test], names)
-    print(wrap(estimate_line(estimate, evaluate)), flush=True)
+    print(wrap(estimate_line(estimate, evaluate, config.train.cascade_from is not None)), flush=True)
     fit, held_back = share.fit, share.held_back
     if config.scan_views:  # scans of the held-back meshes validate, so no scan of them is trained on
         fit = fit + training.scan_training_meshes(fit, config.scan_views, config.train.seed)

@@ -172,3 +172,13 @@ def test_a_cnr_share_reads_only_its_files(tmp_path, monkeypatch):
     shares = [synthetic.load_share(config, p, 2) for p in range(2)]
     assert [_names(s.fit) for s in shares] == [["m0", "m2"], ["m1"]] and read == [["m0", "m2"], ["m1"]]
     assert shares[1].fit[0].vertices.max() == pytest.approx(2.0)
+
+
+def test_a_cascade_run_says_what_its_examples_go_through_and_that_its_estimate_leaves_that_out():
+    config = get_config("cascade")
+    text = synthetic.describe(config, evaluate=False)
+    assert f"first denoised by the network of {config.train.cascade_from}" in text
+    assert "first denoised" not in synthetic.describe(get_config("scans"), evaluate=False)
+    estimate = {"train": 240.0, "evaluate": 0.0, "total": 240.0}
+    assert synthetic.estimate_line(estimate, False, cascade=True).endswith("which it leaves out.")
+    assert synthetic.estimate_line(estimate, False).endswith("on a loaded machine.")
