@@ -201,7 +201,8 @@ def quality_section() -> list[str]:
                                ("quality_stage_clean", "The control's stage with a sixth of the examples clean",
                                 None),
                                ("quality_stage_clean_tuned", "The same with the adaptive refinement chosen for it",
-                                None)):
+                                None),
+                               ("quality_stage_clean_without_refinement", "The same without the refinement", None)):
         result = load(name)
         if not result:
             continue
