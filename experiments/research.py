@@ -96,6 +96,10 @@ ARMS = (
     Arm("cascade", "a second network of the family, from scratch, trained on what the reference arm's model and "
         "the vertex update make of each example (TrainConfig.cascade_from, beyond the paper)",
         train={"cascade_from": REFERENCE_MODEL}),
+    # The two changes that helped something at 1,500 steps, together.
+    Arm("clean_architecture9", "architecture9 and clean_mix together: positions to the assignment only, and a "
+        "sixth of the training examples noise-free", network={"positions": "assignment"},
+        train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
