@@ -26,7 +26,7 @@ from benchmarks.common import REPO, meshes_or_say_why, result_name, write_result
 from benchmarks.quality_bars import model_and_about
 from experiments.configs import get_config
 from jaxdenoise import pipeline, training
-from jaxdenoise.training import cascade, examples
+from jaxdenoise.training import examples
 from jaxdenoise.training.losses import example_error
 
 
@@ -35,16 +35,15 @@ def held_back_meshes(config) -> list:
     return training.split_validation(train_meshes, config.validation_meshes, config.train.seed)[1]
 
 
-def score(params, network, draws, first_stage=None) -> list[dict]:
-    """One row per draw: the raw normals' error of the model on it (after ``first_stage``)."""
-    rows = []
-    for m, level, noisy, face_ids, source in draws:
-        seen = noisy if first_stage is None else cascade.first_stage(noisy, m.faces, face_ids, first_stage)
-        example = training.make_example(seen, m.vertices, m.faces, face_ids, "extended", 0, m.name, level, source,
-                                        border_channel=network.border_channel)
-        rows.append({"mesh": m.name, "level": level, "faces": example.n_faces,
-                     "value": example_error(params, example, network)})
-    return rows
+def score(params, network, meshes, train: training.TrainConfig, first_stage: str | None = None) -> list[dict]:
+    """One row per validation draw of ``meshes``: the raw normals' error of the model on it, as
+    training validates (:func:`jaxdenoise.training.examples.validation_examples`), after the model
+    file ``first_stage`` where given."""
+    # The draws depend on the run's seed, levels and patch size only; the network decides the
+    # border channel, and a cascade's first stage what the examples hold.
+    train = train.replace(network=network, cascade_from=first_stage, frame_sign_flips=False)
+    return [{"mesh": e.name, "level": e.level, "faces": e.n_faces, "value": example_error(params, e, network)}
+            for e in examples.validation_examples(meshes, train)]
 
 
 def main(argv=None) -> int:
@@ -58,23 +57,20 @@ def main(argv=None) -> int:
         return 0
     pipeline.enable_compilation_cache()
     config = get_config("bundled").replace(data=str(root / "synthetic"))
-    draws = list(examples.validation_draws(held_back_meshes(config), config.train))
-    first = None
-    models = [(None if path is None else Path(path)) for path in (args.models or [None])]
+    held_back = held_back_meshes(config)
+    # The first stage is scored on the draws themselves, then every model on its output.
+    models = [(path, None) for path in (args.models or [None])]
     if args.first_stage is not None:
-        first = cascade.load_stage(str(args.first_stage))
-        models = [args.first_stage, *models]
+        models = [(args.first_stage, None)] + [(path, str(args.first_stage)) for path, _ in models]
     rows = []
-    for path in models:
+    for path, in_front in models:
         params, network, about = model_and_about(path)
-        # The first stage is scored on the draws themselves; the models after it on its output.
-        in_front = None if (first is None or path == args.first_stage) else first
-        label = "bundled" if path is None else str(Path(path).resolve().relative_to(REPO)
-                                                    if Path(path).resolve().is_relative_to(REPO) else path)
+        label = "bundled" if path is None else str(path.resolve().relative_to(REPO)
+                                                    if path.resolve().is_relative_to(REPO) else path)
         if in_front is not None:
-            label = f"{args.first_stage} -> {label}"
+            label = f"{in_front} -> {label}"
         per_level = defaultdict(list)
-        for row in score(params, network, draws, in_front):
+        for row in score(params, network, held_back, config.train, in_front):
             per_level[row["level"]].append(row["value"])
             rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, **row})
         for level, values in per_level.items():
@@ -82,7 +78,7 @@ def main(argv=None) -> int:
                          "level": level, "meshes": len(values), "value": float(np.mean(values))})
         print(label, " ".join(f"{level} {np.mean(v):.3f}" for level, v in per_level.items()),
               f"all {np.mean([x for v in per_level.values() for x in v]):.3f}", flush=True)
-    path = write_results(args.name, rows, {"meshes": sorted({m.name for m, *_ in draws})})
+    path = write_results(args.name, rows, {"meshes": sorted(m.name for m in held_back)})
     print(f"wrote {path}")
     return 0
 
