@@ -34,6 +34,7 @@ COARSE_HEADS = ("direct", "residual")
 BIAS_INITS = ("random", "zero")
 EDGE_INPUTS = ("none", "bilateral")
 POSITIONS = ("features", "assignment")
+HEAD_OUTPUTS = ("free", "blend")
 # The level each convolution runs on (conv_shapes' names).
 CONV_LEVELS = {"down0": 0, "down1": 1, "bottom0": 2, "bottom1": 2, "up1": 1, "fuse1": 1, "up0": 0, "fuse0": 0}
 
@@ -94,6 +95,12 @@ class UNetConfig:
         and every convolution's assignment gets the offsets ``(p_j - p_i)`` in local spacings,
         translation-invariant, from the barycentres at level 0 and their cluster means at levels
         1 and 2 (:func:`jaxdenoise.feast.edge_features`, ``"offsets"``).
+      head_output: ``"free"`` (the paper's head, plus the blend where ``filter_blend`` is on) or
+        ``"blend"`` (beyond the paper; needs ``filter_blend``): the level-0 head's normal is the
+        blend of its bases alone, with no free output of its own, and the blend starts at the noisy
+        normal (weight one on it), so the network starts as the identity and can only weigh
+        filtered normals, never make up one. A crease kept by the noisy normal or a bilateral
+        pass stays a blend weight away.
     """
 
     m: int = 9
@@ -115,6 +122,7 @@ class UNetConfig:
     bias_init: str = "random"
     edge_inputs: str = "none"
     positions: str = "features"
+    head_output: str = "free"
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -142,9 +150,13 @@ class UNetConfig:
         if self.blend_bilateral and not self.filter_blend:
             raise ValueError(f"blend_bilateral={self.blend_bilateral} adds bases to the blend of filter_blend, "
                              f"which is off (0): set filter_blend >= 1 too")
-        for name, allowed in (("bias_init", BIAS_INITS), ("edge_inputs", EDGE_INPUTS), ("positions", POSITIONS)):
+        for name, allowed in (("bias_init", BIAS_INITS), ("edge_inputs", EDGE_INPUTS), ("positions", POSITIONS),
+                              ("head_output", HEAD_OUTPUTS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
+        if self.head_output == "blend" and not self.filter_blend:
+            raise ValueError("head_output='blend' makes the head's normal a blend of filtered normals, and "
+                             "filter_blend is off (0): set filter_blend >= 1 too")
         fst.check_options(self.assignment, self.layout)
 
     @property
@@ -222,7 +234,8 @@ def n_params(config: UNetConfig) -> int:
     h = config.head_width
     heads = sum(d * h + h + h * 3 + 3 for d in head_inputs(config).values())
     blend = (h + 1) * config.blend_bases
-    return convs + heads + blend
+    free = h * 3 + 3 if config.head_output == "blend" else 0  # head0 has no free output
+    return convs + heads + blend - free
 
 
 def _dense_init(key, d_in, d_out, std=fst.WEIGHT_STD, bias_std=fst.BIAS_STD):
@@ -258,6 +271,9 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     if config.filter_blend:  # zero: the head's normal is at first its own output alone
         params["head0"]["blend"] = {"w": jnp.zeros((config.head_width, config.blend_bases), jnp.float32),
                                     "b": jnp.zeros((config.blend_bases,), jnp.float32)}
+    if config.head_output == "blend":  # no free output; the blend starts at the noisy normal (basis 0)
+        del params["head0"]["out"]
+        params["head0"]["blend"]["b"] = params["head0"]["blend"]["b"].at[0].set(1.0)
     return params
 
 
@@ -358,6 +374,9 @@ def _head_block(params, x, slope, bases):
     hidden = jax.nn.leaky_relu(x @ params["hidden"]["w"] + params["hidden"]["b"], slope)
     if bases is None:
         return hidden @ params["out"]["w"] + params["out"]["b"]
+    if "out" not in params:  # UNetConfig.head_output="blend": the blend alone
+        weights = hidden @ params["blend"]["w"] + params["blend"]["b"]
+        return jnp.einsum("kp,kpc->kc", weights, bases)
     # The output and the blend weights in one product: the hidden rows are read once.
     w = jnp.concatenate([params["out"]["w"], params["blend"]["w"]], axis=1)
     b = jnp.concatenate([params["out"]["b"], params["blend"]["b"]])

@@ -210,6 +210,26 @@ def test_a_head_that_gives_only_one_blend_weight_returns_that_basis_exactly(sphe
                                expected[np.asarray(rows)], atol=1e-5)
 
 
+def test_a_blend_only_head_starts_as_the_identity_and_learns_only_blend_weights(sphere):
+    # head_output="blend": no free output, the blend's bias one on the noisy normal. At the start
+    # every face gets its own input normal back (in the input's coordinates, through the frame);
+    # the gradient reaches the blend weights, and a step along it moves the normals.
+    features, hierarchy, n_face = sphere
+    config = FULL.replace(head_output="blend")
+    params = unet.init_params(jax.random.key(2), config)
+    assert "out" not in params["head0"] and _count(config) == unet.n_params(config)
+    assert unet.n_params(config) == unet.n_params(FULL) - (config.head_width * 3 + 3)
+    normals = np.asarray(apply_jit(params, features, hierarchy, config))
+    np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
+    assert np.all(normals[n_face:] == 0.0)
+    target = jnp.asarray(unet.neighbourhood_means(features[:, :3], hierarchy.graphs[0], 1)[:, 1])
+    loss = lambda p: -jnp.sum(unet.apply(p, features, hierarchy, config)[:n_face] * target[:n_face])  # noqa: E731
+    grads = jax.grad(loss)(params)
+    assert float(jnp.abs(grads["head0"]["blend"]["w"]).max()) > 0
+    stepped = jax.tree_util.tree_map(lambda a, g: a - 0.1 * g, params, grads)
+    assert float(loss(stepped)) < float(loss(params))
+
+
 def _reference_means(normals, senders, receivers, n, passes):
     """The k-pass means by a dense adjacency matrix: n_k = normalise(A n_{k-1})."""
     adjacency = np.zeros((n, n))
@@ -335,6 +355,7 @@ def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_corr
     ({"layout": "dense"}, "layout must be"), ({"in_features": 7}, "border_channel=False.*in_features=6"),
     ({"border_channel": True}, "in_features=6 does not match border_channel=True.*in_features=7"),
     ({"border_channel": 1, "in_features": 7}, "border_channel must be True or False"),
+    ({"head_output": "blend"}, "head_output='blend'.*filter_blend is off"), ({"head_output": "mixed"}, "head_output must"),
 ])
 def test_a_network_that_cannot_work_is_refused_by_value(changes, words):
     with pytest.raises(ValueError, match=words):
