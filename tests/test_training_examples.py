@@ -256,6 +256,7 @@ def test_clean_examples_strong_noise_and_impulsive_noise_enter_training_only(sma
 @pytest.mark.parametrize("changes, words", [
     ({"clean_fraction": 1.5}, "clean_fraction must be a share in"), ({"impulsive_fraction": -0.1}, "impulsive"),
     ({"train_strengths": (0.3, 0.0)}, r"\(0, 2\] mean edge lengths, got 0.0"),
+    ({"coarse_fraction": 2.0}, "coarse_fraction must be a share in"), ({"coarse_ratio": 1.0}, r"coarse_ratio .* \(0, 1\), got 1.0"),
 ])
 def test_bad_shares_and_strengths_are_refused_by_value(changes, words):
     with pytest.raises(ValueError, match=words):

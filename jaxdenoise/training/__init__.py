@@ -3,6 +3,7 @@
     config.py      TrainConfig: everything that decides a run
     examples.py    training meshes, examples (patches, noise, padding) and the example pool
     cascade.py     a cascade's first stage, which denoises examples before a second network sees them
+    coarse.py      coarse (decimated) versions of training meshes, for coarse examples
     losses.py      the angle and Chamfer losses, the optimiser and the jitted steps
     checkpoint.py  the whole state of a run, saved and resumed exactly
     loop.py        train(): the loop, validation and checkpoints

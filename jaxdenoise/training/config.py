@@ -99,6 +99,12 @@ class TrainConfig:
       cascade_from: a model file whose network and vertex update first denoise every example's
         input (training and validation), so that this run trains the second stage of a cascade
         (:mod:`jaxdenoise.training.cascade`; not in the paper). None by default.
+      coarse_fraction: the share of training examples drawn on a coarse version of their mesh
+        (:mod:`jaxdenoise.training.coarse`: quadric decimation to ``coarse_ratio`` of its faces,
+        fresh noise only, in the coarse mesh's own edge lengths; not in the paper), so that the
+        network sees creases a few faces apart, as on coarse CAD parts. 0 by default.
+      coarse_ratio: the coarse version's faces as a share of the mesh's (0.25: edges about twice
+        as long).
     """
 
     steps: int = 20_000
@@ -138,9 +144,11 @@ class TrainConfig:
     train_strengths: tuple[float, ...] = ()
     impulsive_fraction: float = 0.0
     cascade_from: str | None = None
+    coarse_fraction: float = 0.0
+    coarse_ratio: float = 0.25
 
     def __post_init__(self):
-        for name in ("clean_fraction", "impulsive_fraction"):
+        for name in ("clean_fraction", "impulsive_fraction", "coarse_fraction"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
                 raise ValueError(f"{name} must be a share in [0, 1], got {value!r}")
@@ -148,6 +156,9 @@ class TrainConfig:
             if isinstance(strength, bool) or not isinstance(strength, numbers.Real) or not 0.0 < strength <= 2.0:
                 raise ValueError(f"train_strengths must hold noise strengths in (0, 2] mean edge lengths, got "
                                  f"{strength!r} in {self.train_strengths}")
+        if isinstance(self.coarse_ratio, bool) or not isinstance(self.coarse_ratio, numbers.Real) \
+                or not 0.0 < self.coarse_ratio < 1.0:
+            raise ValueError(f"coarse_ratio must be a share of the faces in (0, 1), got {self.coarse_ratio!r}")
         if self.cascade_from is not None and not (isinstance(self.cascade_from, str) and self.cascade_from):
             raise ValueError(f"cascade_from must name a model file, got {self.cascade_from!r}")
         if self.cascade_from is not None and self.unregistered:

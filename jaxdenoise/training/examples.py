@@ -333,23 +333,34 @@ class ExampleSource:
         self.config = config
         weights = np.array([max(1.0, m.n_faces / config.patch_faces) for m in self.meshes])
         self.probabilities = weights / weights.sum()
-        self._graphs: dict[int, tuple] = {}  # facet graph and adjacency of each large mesh
+        self._graphs: dict[tuple, tuple] = {}  # facet graph and adjacency of each large mesh
+        self._coarse: dict[int, TrainingMesh] = {}  # coarse versions, made on first use
 
-    def _adjacency(self, index: int):
-        if index not in self._graphs:
-            g = facet_graph(self.meshes[index].faces, self.config.graph_kind)
-            self._graphs[index] = (g, patches.adjacency(g))
-        return self._graphs[index]
+    def _adjacency(self, index: int, m: TrainingMesh, coarse: bool):
+        if (index, coarse) not in self._graphs:
+            g = facet_graph(m.faces, self.config.graph_kind)
+            self._graphs[index, coarse] = (g, patches.adjacency(g))
+        return self._graphs[index, coarse]
+
+    def coarse_mesh(self, index: int) -> TrainingMesh:
+        """The coarse version of mesh ``index`` (:func:`jaxdenoise.training.coarse.coarse_version`)."""
+        if index not in self._coarse:
+            from jaxdenoise.training.coarse import coarse_version  # it imports this module
+
+            self._coarse[index] = coarse_version(self.meshes[index], self.config.coarse_ratio)
+        return self._coarse[index]
 
     def build(self, k: int) -> Example:
         config = self.config
         rng = np.random.default_rng([config.steps_seed, 7, k])
         index = int(rng.choice(len(self.meshes), p=self.probabilities))
-        m = self.meshes[index]
+        # Drawn only when the option is on, so a run without it draws what it always drew.
+        coarse = config.coarse_fraction > 0 and rng.random() < config.coarse_fraction
+        m = self.coarse_mesh(index) if coarse else self.meshes[index]
         level, noisy, source = _draw_level(m, config, rng)
         face_ids = None
         if m.n_faces > config.patch_faces:
-            g, matrix = self._adjacency(index)
+            g, matrix = self._adjacency(index, m, coarse)
             face_ids = patches.training_patch(g, config.patch_faces, rng, matrix)
         noisy = _first_stage(noisy, m.faces, face_ids, config)
         return make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, int(rng.integers(2**31)),
