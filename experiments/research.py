@@ -9,12 +9,14 @@ from scratch, as stage ``he_init`` was, on patches small enough for a short step
 only what its :class:`Arm` says. Arms that change the network alone see the same examples, the
 same rotations and the same loss faces in the same order as the reference arm: the examples are
 drawn from the training fields of the configuration, never from the network's. Each arm is
-validated on the held-back training meshes every ``VALIDATE_EVERY`` steps, then scored on the
-clean originals of the CAD training meshes (:func:`experiments.evaluation.crease_errors`).
+validated on the held-back training meshes every ``VALIDATE_EVERY`` steps and, at each of those
+steps too, scored on the clean originals of the CAD training meshes
+(:func:`experiments.evaluation.crease_errors`), and arms are compared by that crease error's
+mean over the second half of the run.
 
 Per arm, ``experiments/checkpoints/research/ARM/`` holds ``checkpoint.msgpack`` (the whole run
 state, resumed by a rerun; not committed), ``model.msgpack``, ``history.json`` and ``run.json``
-(wall time per session); the arm's rows replace its earlier ones in
+(wall time per session, the crease error by step); the arm's rows replace its earlier ones in
 ``benchmarks/results/research.json``.
 """
 
@@ -27,6 +29,7 @@ import json
 import math
 import os
 import platform
+import shutil
 import sys
 import time
 from dataclasses import dataclass, field
@@ -64,12 +67,17 @@ class Arm:
       changed: what differs from the reference arm, in one line.
       network: :class:`jaxdenoise.unet.UNetConfig` fields to replace.
       train: :class:`jaxdenoise.training.TrainConfig` fields to replace (not ``network``).
+      continues: an arm whose run this one goes on with (the same configuration but more
+        ``steps``): a longer run of a winner without training its first steps again. Its
+        checkpoint and ``run.json`` are copied into this arm's folder before the first run, so
+        the longer run is the shorter one's exact continuation (the loop resumes exactly).
     """
 
     name: str
     changed: str
     network: dict = field(default_factory=dict)
     train: dict = field(default_factory=dict)
+    continues: str | None = None
 
 
 # Ordered by what each is expected to tell: the queue runs them in this order.
@@ -100,6 +108,31 @@ ARMS = (
     Arm("clean_architecture9", "architecture9 and clean_mix together: positions to the assignment only, and a "
         "sixth of the training examples noise-free", network={"positions": "assignment"},
         train={"clean_fraction": 1 / 6}),
+    # The clean crease error stays at 17.5-19.8 degrees in every arm above, while the bundled model,
+    # whose head blends the noisy normal with filtered ones, reaches 5.6-7.3: does the blend do it?
+    Arm("blend", "the bundled model's head blend from step 0: a learned per-face blend of the noisy normal, its "
+        "1-4-pass means and 1-5 bilateral passes (UNetConfig.filter_blend=4, blend_bilateral=5, beyond the paper)",
+        network={"filter_blend": 4, "blend_bilateral": 5}),
+    Arm("blend_clean", "blend and clean_mix together: with the noisy normal among the blend's bases, clean "
+        "examples can teach the head to keep it", network={"filter_blend": 4, "blend_bilateral": 5},
+        train={"clean_fraction": 1 / 6}),
+    # blend_clean still blurs clean creases by 8 degrees: is it the head's free output that does?
+    Arm("blend_only_clean", "blend_clean with a head that outputs the blend alone, started at the noisy normal "
+        "(UNetConfig.head_output='blend', beyond the paper): it can only weigh filtered normals",
+        network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend"}, train={"clean_fraction": 1 / 6}),
+    # At the constant rate one checkpoint's crease error swings by degrees: does a decaying rate settle it?
+    Arm("blend_clean_cosine", "blend_clean with the rate cosine-decayed from 1e-3 to 1e-5 over the run (the bundled "
+        "lineage's schedule) against constant", network={"filter_blend": 4, "blend_bilateral": 5},
+        train={"clean_fraction": 1 / 6, "schedule": "cosine"}),
+    Arm("crease_faces", "four fifths of the loss faces next to creases (sharp_fraction=0.8) against a half",
+        train={"sharp_fraction": 0.8}),
+    Arm("coarse_mix", "a quarter of the training examples on coarse versions of their meshes (a quarter of the "
+        "faces, by quadric decimation; TrainConfig.coarse_fraction, beyond the paper)",
+        train={"coarse_fraction": 0.25, "coarse_ratio": 0.25}),
+    # The longer run the protocol promotes a winner to.
+    Arm("blend_clean_3000", "blend_clean run on to 3,000 steps (continuing its 1,500-step run)",
+        network={"filter_blend": 4, "blend_bilateral": 5}, train={"clean_fraction": 1 / 6, "steps": 2 * STEPS},
+        continues="blend_clean"),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
@@ -178,12 +211,40 @@ def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int) 
         rows.append({"metric": "clean_cad_away_from_creases_deg", "value": errors["away"], "unit": "deg",
                      "mesh": name, "faces": errors["faces"], **common})
     for key, metric in (("near", "crease_error_clean_cad_deg"), ("away", "clean_cad_away_from_creases_deg")):
-        # A mesh with no face next to a crease (NaN there) has no say in the mean of that part.
-        values = [e[key] for e in creases.values() if not math.isnan(e[key])]
+        values = _part_values(creases, key)
         if values:
             rows.append({"metric": metric, "value": sum(values) / len(values), "unit": "deg", "mesh": "mean",
                          "meshes": len(values), **common})
     rows.append({"metric": "wall_s", "value": wall_s, "unit": "s", "steps": steps, **common})
+    return rows
+
+
+def _part_values(creases: dict, key: str) -> list[float]:
+    """The meshes' errors in part ``key`` (``"near"`` or ``"away"``) of :func:`evaluation.crease_errors`;
+    a mesh with no face next to a crease (NaN there) has no say in that part."""
+    return [e[key] for e in creases.values() if not math.isnan(e[key])]
+
+
+def _crease_means(creases: dict) -> dict:
+    """``{"near", "away"}``: the means over the meshes of each part (None where no mesh has one)."""
+    return {key: (sum(v) / len(v) if (v := _part_values(creases, key)) else None) for key in ("near", "away")}
+
+
+def crease_step_rows(arm: Arm, by_step: dict, steps: int) -> list[dict]:
+    """The clean CAD crease error (and away from creases) at each scored step, then their mean
+    over the second half of the run (steps past ``steps / 2``): the figure to compare arms by,
+    steadier than the value at the last step alone."""
+    common = {"arm": arm.name, "changed": arm.changed}
+    rows = []
+    for step, means in sorted(by_step.items(), key=lambda item: int(item[0])):
+        for key, metric in (("near", "crease_error_by_step_deg"), ("away", "clean_cad_away_by_step_deg")):
+            rows.append({"metric": metric, "value": means[key], "unit": "deg", "mesh": "mean", "step": int(step),
+                         **common})
+    late = [m["near"] for step, m in by_step.items() if int(step) > steps / 2 and m["near"] is not None]
+    if late:
+        rows.append({"metric": "crease_error_late_mean_deg", "value": sum(late) / len(late), "unit": "deg",
+                     "mesh": "mean", "steps_averaged": sorted(int(s) for s in by_step if int(s) > steps / 2),
+                     **common})
     return rows
 
 
@@ -263,31 +324,62 @@ def run_arm(arm: Arm, base: ExperimentConfig, root: Path, stream=None) -> list[d
     config = validate(_data_root(arm_config(arm, base)))
     folder = arm_folder(root, arm.name)
     folder.mkdir(parents=True, exist_ok=True)
+    if arm.continues is not None and not (folder / "checkpoint.msgpack").is_file():
+        _take_over(arm_folder(root, arm.continues), folder)
     train_meshes, _ = _load_training_meshes(config)
     fit, held_back = training.split_validation(train_meshes, config.validation_meshes, config.train.seed)
     print(f"arm {arm.name}: {arm.changed}; {config.train.steps} steps on {len(fit)} meshes, validating on "
           f"{', '.join(m.name for m in held_back) or 'none'}", file=stream, flush=True)
-    result = training.train(config.train, fit, held_back, folder, stream=stream)
+    run_file = folder / "run.json"
+    saved = json.loads(run_file.read_text()) if run_file.is_file() else {}
+    sessions, by_step = saved.get("sessions", []), saved.get("creases_by_step", {})
+    checkpoint = folder / "checkpoint.msgpack"
+    done_before = training.read_saved_run(checkpoint).step if checkpoint.is_file() else 0
+    first = None if config.train.cascade_from is None else cascade.load_stage(config.train.cascade_from)
+    cad = cad_meshes(train_meshes)
+    # The clean crease error is scored at every validation too: at one checkpoint it swings by
+    # degrees at a constant learning rate, which a single end value would hide.
+    scored: dict[int, dict] = {}
+    scoring_seconds = 0.0
+
+    def score_creases(step: int, params) -> None:
+        nonlocal scoring_seconds
+        start = time.perf_counter()
+        scored[step] = evaluation.crease_errors(params, config.train.network, cad, CREASE_DEGREES, first_stage=first)
+        by_step[str(step)] = _crease_means(scored[step])
+        scoring_seconds += time.perf_counter() - start
+
+    result = training.train(config.train, fit, held_back, folder, stream=stream, on_validation=score_creases)
+    if result.state.step not in scored:  # no validation meshes: score the end alone
+        score_creases(result.state.step, result.params)
+    creases = scored[result.state.step]
+    seconds = result.seconds - scoring_seconds  # the training's wall time, as arms before this had
     weights.save_model(folder / "model.msgpack", result.params, config.train.network)
     _write_atomic(folder / "history.json", json.dumps(result.history) + "\n")
-    run_file = folder / "run.json"
-    sessions = json.loads(run_file.read_text())["sessions"] if run_file.is_file() else []
-    done_before = sessions[-1]["to_step"] if sessions else 0
     if result.state.step > done_before:
-        sessions.append({"from_step": done_before, "to_step": result.state.step, "wall_s": result.seconds})
+        sessions.append({"from_step": done_before, "to_step": result.state.step, "wall_s": seconds})
     _write_atomic(run_file, json.dumps({"arm": arm.name, "changed": arm.changed, "sessions": sessions,
-                                        "config": training.config_to_dict(config)}, indent=2) + "\n")
-    first = None if config.train.cascade_from is None else cascade.load_stage(config.train.cascade_from)
-    creases = evaluation.crease_errors(result.params, config.train.network, cad_meshes(train_meshes),
-                                       CREASE_DEGREES, first_stage=first)
+                                        "creases_by_step": by_step, "config": training.config_to_dict(config)},
+                                       indent=2) + "\n")
     for name, errors in creases.items():
         print(f"  clean {name}: near creases {errors['near']:.2f} deg, away {errors['away']:.2f}", file=stream,
               flush=True)
     rows = arm_rows(arm, result.history, creases, sum(s["wall_s"] for s in sessions), result.state.step)
+    rows += crease_step_rows(arm, by_step, result.state.step)
     if first is not None:
         rows += cascade_rows(arm, config.train, held_back, first, (result.params, config.train.network), stream)
     record(results_path(root), rows, arm.name, training.config_to_dict(base))
     return rows
+
+
+def _take_over(parent: Path, folder: Path) -> None:
+    """Copies the run state of the arm in ``parent`` into ``folder``, where a longer arm goes on."""
+    checkpoint = parent / "checkpoint.msgpack"
+    if not checkpoint.is_file():
+        raise FileNotFoundError(f"{checkpoint} is missing: the arm it continues has not run here (run it first)")
+    shutil.copyfile(checkpoint, folder / "checkpoint.msgpack")
+    if (parent / "run.json").is_file():
+        shutil.copyfile(parent / "run.json", folder / "run.json")
 
 
 def _load_training_meshes(config: ExperimentConfig):

@@ -37,7 +37,7 @@ def test_arms_that_change_the_network_see_the_same_examples_rotations_and_loss_f
     base = get_config("test")
     meshes, _ = load_data(base)
     firsts = []
-    for name in ("reference", "bilateral_edges", "architecture9", "reference_init_zero_bias"):
+    for name in ("reference", "bilateral_edges", "architecture9", "reference_init_zero_bias", "blend"):
         train = research.arm_config(research.arm_named(name), base).train
         pool = ExamplePool(ExampleSource(meshes, train), train)
         state = init_state(train)
@@ -93,3 +93,52 @@ def test_the_cascade_arm_runs_on_the_reference_model_and_weighs_itself_against_t
     for name, mean in means.items():
         values = [r["value"] for r in after if r["pipeline"] == name and r["mesh"] != "mean"]
         assert len(values) > 0 and np.isclose(np.mean(values), mean)
+
+
+def test_a_longer_arm_continues_the_run_of_the_arm_it_names_and_refuses_without_it(tmp_path):
+    base = get_config("test")
+    short = research.Arm("short", "two steps", train={"steps": 2})
+    longer = research.Arm("longer", "the same run to four steps", train={"steps": 4}, continues="short")
+    with pytest.raises(FileNotFoundError, match="short.*missing"):
+        research.run_arm(longer, base, tmp_path, stream=io.StringIO())
+    research.run_arm(short, base, tmp_path, stream=io.StringIO())
+    out = io.StringIO()
+    rows = research.run_arm(longer, base, tmp_path, stream=out)
+    assert "at step 2" in out.getvalue()
+    assert [r["step"] for r in rows if r["metric"] == "validation_deg"] == [2, 4]
+    sessions = json.loads((tmp_path / "experiments/checkpoints/research/longer/run.json").read_text())["sessions"]
+    assert [(s["from_step"], s["to_step"]) for s in sessions] == [(0, 2), (2, 4)]
+    # The parent's own files are left as they were.
+    parent = json.loads((tmp_path / "experiments/checkpoints/research/short/run.json").read_text())
+    assert parent["arm"] == "short" and parent["sessions"][-1]["to_step"] == 2
+
+
+def test_the_crease_error_is_scored_at_every_validation_step_and_averaged_over_the_second_half(tmp_path):
+    base = get_config("test").replace_train(validation_every=2)
+    arm = research.Arm("segmented", "four steps in segments of two", train={"steps": 4})
+    out = io.StringIO()
+    rows = research.run_arm(arm, base, tmp_path, stream=out)
+    assert "resuming" not in out.getvalue()  # scored during the one run, at each validation
+    by_step = {r["step"]: r["value"] for r in rows if r["metric"] == "crease_error_by_step_deg"}
+    assert sorted(by_step) == [2, 4] and all(0 < v < 180 for v in by_step.values())  # a tiny untrained net
+    final = next(r["value"] for r in rows if r["metric"] == "crease_error_clean_cad_deg" and r["mesh"] == "mean")
+    assert by_step[4] == pytest.approx(final)
+    (late,) = [r for r in rows if r["metric"] == "crease_error_late_mean_deg"]
+    assert late["steps_averaged"] == [4] and late["value"] == pytest.approx(by_step[4])
+    # Kept in run.json, so that a longer run of it adds its steps to these.
+    saved = json.loads((tmp_path / "experiments/checkpoints/research/segmented/run.json").read_text())
+    assert sorted(saved["creases_by_step"], key=int) == ["2", "4"]
+    longer = research.Arm("segmented_6", "on to six", train={"steps": 6}, continues="segmented")
+    rows = research.run_arm(longer, base, tmp_path, stream=io.StringIO())
+    assert sorted(r["step"] for r in rows if r["metric"] == "crease_error_by_step_deg") == [2, 4, 6]
+    (late,) = [r for r in rows if r["metric"] == "crease_error_late_mean_deg"]
+    assert late["steps_averaged"] == [4, 6]
+
+
+def test_an_arm_on_a_decaying_rate_is_scored_at_every_check_of_one_run(tmp_path):
+    base = get_config("test").replace_train(validation_every=2)
+    arm = research.Arm("cosine", "four steps, cosine", train={"steps": 4, "schedule": "cosine"})
+    out = io.StringIO()
+    rows = research.run_arm(arm, base, tmp_path, stream=out)
+    assert "resuming" not in out.getvalue()
+    assert [r["step"] for r in rows if r["metric"] == "crease_error_by_step_deg"] == [2, 4]

@@ -9,7 +9,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -78,6 +78,7 @@ def train(
     stream=None,
     distribution: distributed.Distribution | None = None,
     meshes_shared: bool = False,
+    on_validation: Callable[[int, dict], None] | None = None,
 ) -> TrainResult:
     """Trains for ``config.steps`` steps (counting steps a resumed checkpoint already did).
 
@@ -97,6 +98,8 @@ def train(
         filesystem), on any number of processes.
       meshes_shared: ``meshes`` are already this process's share (a program that loads only its
         share, as ``experiments.synthetic`` does), to train on as they are.
+      on_validation: called as ``on_validation(step, params)`` after each validation, the one at
+        the end included, for scores of the parameters at those steps beside the validation's.
     """
     distribution = distributed.Distribution() if distribution is None else distribution
     if config.cascade_from is not None:
@@ -174,6 +177,8 @@ def train(
         val = None
         if held_back and config.validation_every and state.step % config.validation_every == 0:
             val = row["validation"] = validate()
+            if on_validation is not None:
+                on_validation(state.step, snapshot().params)
         state.history.append(row)
         progress.update(state.step, float(np.mean(recent)), val)
         if writer and checkpoint is not None and time.perf_counter() - last_save >= config.checkpoint_every_s:
@@ -185,6 +190,8 @@ def train(
             state.history[-1]["validation"] = final
         unit, factor = loss_unit(config)
         print(f"validation at step {state.step}: {final * factor:.2f} {unit}", file=stream, flush=True)
+        if on_validation is not None:
+            on_validation(state.step, snapshot().params)
     if writer and checkpoint is not None:
         save_checkpoint(checkpoint, snapshot(), config)
     if parallel is not None:
