@@ -306,28 +306,34 @@ def scans_section() -> list[str]:
         ["scan", "faces", "input", "jaxdenoise", "bilateral", "picture"], body)
 
 
-def clean_input_section() -> list[str]:
-    result = load("clean_input")
+def clean_input_section(name: str = "clean_input") -> list[str]:
+    """The bundled model's row of ``clean_input``; every model's row of a candidates' file."""
+    result = load(name)
     if not result:
         return []
     bundled = weights.sha256()
-    models = list(dict.fromkeys(r["sha256"] for r in result["rows"]))
+    models = {r["sha256"]: r["model"] for r in result["rows"]}
     parts = [("clean_input", "clean"), ("n1", "n1")]
     body = []
-    for sha in models:
+    for sha, described in models.items():
         rows = pick(result["rows"], sha256=sha)
-        if sha != bundled:
+        if name == "clean_input" and sha != bundled:
             continue
         cells = []
         for key, _ in parts:
             for part in ("", "_near_creases", "_away_from_creases"):
                 cells.append(f"{np.mean([r['value'] for r in pick(rows, metric=f'angular_error_raw_normals_{key}{part}')]):.2f}")
-        body.append([f"bundled ({sha[:12]})", len({r["mesh"] for r in rows})] + cells)
+        label = f"bundled ({sha[:12]})" if sha == bundled else f"{described} ({sha[:12]})"
+        body.append([label, ", ".join(dict.fromkeys(r["mesh"] for r in rows))] + cells)
     note = "" if body else " The file holds no rows of the bundled model file."
-    return section("What the bundled model does to clean meshes", "clean_input", result,
+    title = "What the bundled model does to clean meshes" if name == "clean_input" else \
+        f"Clean input, candidate models ({name})"
+    return section(title, name, result,
                    "Mean angle (degrees) of the raw normals against the clean mesh's own, over the synthetic test "
-                   "meshes, given the clean mesh and one n1 draw; near creases: faces with a neighbour whose clean "
-                   "normal is over 20 degrees away. Per mesh, and other models, in the file." + note) + table(
+                   "meshes named, given the clean mesh and one n1 draw; near creases: faces with a neighbour whose "
+                   "clean normal is over 20 degrees away." + (" Per mesh, and other models, in the file."
+                                                              if name == "clean_input" else " Per mesh in the file.")
+                   + note) + table(
         ["model", "meshes", "clean", "clean, near creases", "clean, away", "n1", "n1, near creases", "n1, away"], body)
 
 
@@ -452,6 +458,25 @@ def start_ab_section() -> list[str]:
                               "the absolute times (the file records the load average).")
 
 
+def strong_noise_section() -> list[str]:
+    result = load("strong_noise")
+    if not result:
+        return []
+    rows = result["rows"]
+    means = pick(rows, metric="mean_angular_error")
+    methods = list(dict.fromkeys(r["method"] for r in means))
+    body = [[mesh] + [f"{value(means, mesh=mesh, method=m):.2f}" for m in methods]
+            for mesh in dict.fromkeys(r["mesh"] for r in means)]
+    for bar in pick(rows, metric="bar_strong_noise_vs_bilateral"):
+        body.append([f"**{bar['method']}: mean {bar['value']:.2f} against bilateral's {bar['bar']:.2f}, "
+                     f"{'met' if bar['met'] else 'not met'}** (below on {len(bar['meshes_below_bilateral'])} of "
+                     f"{len(bar['meshes'])})"] + [""] * len(methods))
+    return section(f"Noise of {result['strength']} mean edge lengths", "strong_noise", result,
+                   f"Model: {result['model']}. Mean angular error (degrees) over {result['draws']} fresh draws per "
+                   "test mesh; bilateral filtering tuned at this strength on the training meshes "
+                   f"({result['tuning']['params']}).") + table(["mesh"] + methods, body)
+
+
 def research_section() -> list[str]:
     result = load("research")
     if not result:
@@ -464,23 +489,29 @@ def research_section() -> list[str]:
         crease = pick(mine, metric="crease_error_clean_cad_deg", mesh="mean")
         away = pick(mine, metric="clean_cad_away_from_creases_deg", mesh="mean")
         wall = pick(mine, metric="wall_s")
+        by_step = sorted((r["step"], r["value"]) for r in pick(mine, metric="crease_error_by_step_deg"))
+        late = pick(mine, metric="crease_error_late_mean_deg")
         body.append([arm, mine[0]["changed"], validation[-1][0] if validation else "",
                      " / ".join(f"{v:.2f}" for _, v in validation),
                      f"{crease[0]['value']:.2f}" if crease else "", f"{away[0]['value']:.2f}" if away else "",
-                     f"{wall[0]['value'] / 60:.0f}" if wall else ""])
+                     " / ".join(f"{v:.1f}" for _, v in by_step) if by_step else "not scored",
+                     f"{late[0]['value']:.2f}" if late else "", f"{wall[0]['value'] / 60:.0f}" if wall else ""])
     return section("Issue 26's research arms", "research", result,
                    "Short runs from scratch (`python -m experiments.research`); an arm that changes the network "
                    "sees the examples and loss faces of the reference arm, in its order. Validation (degrees) on the held-back training meshes at "
                    "each check, then the raw normals' error on the clean CAD training meshes next to a crease "
-                   "(over 30 degrees) and away from one. Per mesh, and the training loss per 250 steps, in the "
-                   "file.") + table(["arm", "what changed", "steps", "validation by check", "clean CAD, creases",
-                                     "clean CAD, away", "wall (min)"], body)
+                   "(over 30 degrees) and away from one, at the last step, at every check (arms run since "
+                   "that was scored) and on average over the second half of the run. Per mesh, and the training "
+                   "loss per 250 steps, in the file.") + table(
+        ["arm", "what changed", "steps", "validation by check", "clean CAD, creases", "clean CAD, away",
+         "creases by check", "creases, second half", "wall (min)"], body)
 
 
 def validation_levels_section() -> list[str]:
     out = []
     for name, title in (("validation_levels", "Models on the held-back training meshes, by level"),
-                        ("validation_levels_cascade", "A cascade on the held-back training meshes, by level")):
+                        ("validation_levels_cascade", "A cascade on the held-back training meshes, by level"),
+                        ("validation_levels_stage_clean3", "Short stages with clean examples, by level")):
         result = load(name)
         if not result:
             continue
@@ -516,8 +547,9 @@ def scans_gt_section() -> list[str]:
 SECTIONS = (core_section, network_section, vertex_update_section, coarsening_section, train_section,
             baselines_section, quality_section, options_section, refinement_section, candidate_refinement_section,
             scans_section,
-            clean_input_section, unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
-            noise_bound_section, scale_section, train_batched_section, start_ab_section, research_section,
+            clean_input_section, lambda: clean_input_section("clean_input_stage_clean"),
+            unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
+            noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
             validation_levels_section, scans_gt_section)
 
 
