@@ -133,6 +133,15 @@ ARMS = (
     Arm("blend_clean_3000", "blend_clean run on to 3,000 steps (continuing its 1,500-step run)",
         network={"filter_blend": 4, "blend_bilateral": 5}, train={"clean_fraction": 1 / 6, "steps": 2 * STEPS},
         continues="blend_clean"),
+    # Arms 2 and 3 changed nothing without the blend; with it, the assignment's view of normal
+    # differences or of offsets could be what lets the head tell a clean crease from noise.
+    Arm("blend_clean_bilateral", "blend_clean with bilateral_edges' level-0 edge inputs (|n_i - n_j|^2, "
+        "|p_i - p_j|^2 in local spacings)", network={"filter_blend": 4, "blend_bilateral": 5,
+                                                     "edge_inputs": "bilateral"},
+        train={"clean_fraction": 1 / 6}),
+    Arm("blend_clean_architecture9", "blend_clean with architecture9's positions (to the assignment only, as "
+        "offsets in local spacings)", network={"filter_blend": 4, "blend_bilateral": 5, "positions": "assignment"},
+        train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
