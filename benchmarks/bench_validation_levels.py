@@ -1,6 +1,6 @@
 """Models on the held-back training meshes, per mesh and noise level: the selection set.
 
-    python -m benchmarks.bench_validation_levels [--models PATH ...] [--first-stage PATH] [--name NAME]
+    python -m benchmarks.bench_validation_levels [--models PATH ...] [--first-stage PATH] [--no-creases] [--name NAME]
 
 Training validates on three training meshes held back from the fit (config ``bundled``: cad,
 casting, sheep), one fresh draw per level, and logs their mean. This scores each model (model
@@ -10,7 +10,10 @@ draw first goes through that model and the vertex update (a cascade's second sta
 :mod:`jaxdenoise.training.cascade`); the first stage alone is then scored too.
 
 Rows: the raw normals' mean angle (degrees) against the clean mesh, per model, mesh and level, and
-per model and level over the meshes. Writes ``benchmarks/results/validation_levels.json``
+per model and level over the meshes. Unless ``--no-creases``, also the research arms' crease error
+(:func:`experiments.evaluation.crease_errors`): the raw normals on the clean CAD training meshes
+themselves, next to their creases and away from them, per mesh and on average, so that a stage
+can be weighed against the arms on the creases too, still without a test-set look. Writes ``benchmarks/results/validation_levels.json``
 (``NAME.json`` with ``--name``).
 """
 
@@ -24,15 +27,11 @@ import numpy as np
 
 from benchmarks.common import REPO, meshes_or_say_why, result_name, write_results
 from benchmarks.quality_bars import model_and_about
+from experiments import evaluation
 from experiments.configs import get_config
 from jaxdenoise import pipeline, training
 from jaxdenoise.training import examples
 from jaxdenoise.training.losses import example_error
-
-
-def held_back_meshes(config) -> list:
-    train_meshes = training.load_cnr_meshes(config.data)
-    return training.split_validation(train_meshes, config.validation_meshes, config.train.seed)[1]
 
 
 def score(params, network, meshes, train: training.TrainConfig, first_stage: str | None = None) -> list[dict]:
@@ -46,10 +45,34 @@ def score(params, network, meshes, train: training.TrainConfig, first_stage: str
             for e in examples.validation_examples(meshes, train)]
 
 
+# As the research arms (experiments.research.CREASE_DEGREES): faces whose clean normal is over this
+# many degrees from a facet-graph neighbour's are next to a crease.
+CREASE_DEGREES = 30.0
+
+
+def crease_rows(params, network, meshes) -> list[dict]:
+    """The crease error of :func:`experiments.evaluation.crease_errors` on the clean ``meshes``:
+    per mesh ``near`` and ``away``, then each part's mean over the meshes that have one."""
+    rows, parts = [], defaultdict(list)
+    for name, errors in evaluation.crease_errors(params, network, meshes, CREASE_DEGREES).items():
+        for part in ("near", "away"):
+            value = errors[part]
+            rows.append({"metric": f"clean_cad_{part}_creases_deg", "unit": "deg", "mesh": name, "faces": errors["faces"],
+                         "crease_faces": errors["crease_faces"], "value": None if np.isnan(value) else value})
+            if not np.isnan(value):
+                parts[part].append(value)
+    for part, values in parts.items():
+        rows.append({"metric": f"clean_cad_{part}_creases_deg", "unit": "deg", "mesh": "mean", "meshes": len(values),
+                     "value": float(np.mean(values))})
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", type=Path, nargs="*", help="model files or checkpoints (default: bundled)")
     parser.add_argument("--first-stage", type=Path, help="a cascade's first stage in front of every model")
+    parser.add_argument("--no-creases", action="store_true",
+                        help="leave out the crease error on the clean CAD training meshes")
     parser.add_argument("--name", type=result_name, default="validation_levels")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
@@ -57,7 +80,10 @@ def main(argv=None) -> int:
         return 0
     pipeline.enable_compilation_cache()
     config = get_config("bundled").replace(data=str(root / "synthetic"))
-    held_back = held_back_meshes(config)
+    train_meshes = training.load_cnr_meshes(config.data)
+    held_back = training.split_validation(train_meshes, config.validation_meshes, config.train.seed)[1]
+    # All CAD training meshes, held back or not, as the research arms score them.
+    cad = [] if args.no_creases else [m for m in train_meshes if m.category == "cad"]
     # The first stage is scored on the draws themselves, then every model on its output.
     models = [(path, None) for path in (args.models or [None])]
     if args.first_stage is not None:
@@ -76,8 +102,14 @@ def main(argv=None) -> int:
         for level, values in per_level.items():
             rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, "mesh": "mean",
                          "level": level, "meshes": len(values), "value": float(np.mean(values))})
+        creases = ""
+        if cad and in_front is None:  # a cascade's second stage sees no clean mesh as such
+            found = crease_rows(params, network, cad)
+            rows += [{**r, **about, "model": label} for r in found]
+            creases = " ".join(f"{r['metric'].split('_')[2]} creases {r['value']:.2f}" for r in found
+                               if r["mesh"] == "mean")
         print(label, " ".join(f"{level} {np.mean(v):.3f}" for level, v in per_level.items()),
-              f"all {np.mean([x for v in per_level.values() for x in v]):.3f}", flush=True)
+              f"all {np.mean([x for v in per_level.values() for x in v]):.3f}", creases, flush=True)
     path = write_results(args.name, rows, {"meshes": sorted(m.name for m in held_back)})
     print(f"wrote {path}")
     return 0

@@ -1,0 +1,45 @@
+"""bench_validation_levels' crease rows: a network that returns its input leaves clean creases
+exact, one that filters does not, and the means are over the meshes with crease faces."""
+
+import jax
+import numpy as np
+import pytest
+import trimesh
+
+from benchmarks import bench_validation_levels
+from jaxdenoise import unet
+from jaxdenoise.training import examples
+
+SMALL = unet.UNetConfig(widths=(8, 8, 8), head_width=16, filter_blend=2, blend_bilateral=1, border_channel=False,
+                        in_features=6)
+
+
+def _meshes():
+    box = trimesh.creation.box().subdivide().subdivide()
+    sphere = trimesh.creation.icosphere(2)
+    return [examples.training_mesh("box", box, category="cad"), examples.training_mesh("sphere", sphere, category="cad")]
+
+
+def _by(rows, metric, mesh):
+    (row,) = [r for r in rows if r["metric"] == metric and r["mesh"] == mesh]
+    return row["value"]
+
+
+def test_a_network_that_returns_its_input_keeps_clean_creases_and_a_filtering_one_blurs_them():
+    meshes = _meshes()
+    identity = SMALL.replace(head_output="blend")  # starts as the identity (see test_unet)
+    rows = bench_validation_levels.crease_rows(unet.init_params(jax.random.key(0), identity), identity, meshes)
+    assert _by(rows, "clean_cad_near_creases_deg", "box") == pytest.approx(0.0, abs=0.05)
+    assert _by(rows, "clean_cad_away_creases_deg", "box") == pytest.approx(0.0, abs=0.05)
+    # The sphere has no face 30 degrees from a neighbour: no crease error, and no say in its mean.
+    assert _by(rows, "clean_cad_near_creases_deg", "sphere") is None
+    (near_mean,) = [r for r in rows if r["metric"] == "clean_cad_near_creases_deg" and r["mesh"] == "mean"]
+    assert near_mean["meshes"] == 1 and near_mean["value"] == pytest.approx(_by(rows, "clean_cad_near_creases_deg", "box"))
+    (away_mean,) = [r for r in rows if r["metric"] == "clean_cad_away_creases_deg" and r["mesh"] == "mean"]
+    assert away_mean["meshes"] == 2
+    # A fresh network with a free output moves the normals, so the same rows measure a blur.
+    fresh = bench_validation_levels.crease_rows(unet.init_params(jax.random.key(0), SMALL), SMALL, meshes)
+    assert _by(fresh, "clean_cad_near_creases_deg", "box") > 1.0
+    box_row = next(r for r in fresh if r["mesh"] == "box" and r["metric"] == "clean_cad_near_creases_deg")
+    assert 0 < box_row["crease_faces"] < box_row["faces"]
+    assert all(np.isfinite(r["value"]) for r in fresh if r["value"] is not None)
