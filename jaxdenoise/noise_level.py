@@ -121,6 +121,25 @@ def noise_sigma(vertices: np.ndarray, faces: np.ndarray) -> float:
     return min(smooth, planar)
 
 
+# UNetConfig.noise_channel's input: the estimate in mean edge lengths over this unit (n2's 0.2,
+# so the paper's levels read about 0.45 / 0.85 / 1.2), capped where an estimate is no longer
+# a noise level at all.
+NOISE_CHANNEL_UNIT = 0.2
+NOISE_CHANNEL_CAP = 5.0
+
+
+def noise_channel(vertices: np.ndarray, faces: np.ndarray, sigma: float | None = None) -> float:
+    """The network's noise input (:attr:`jaxdenoise.unet.UNetConfig.noise_channel`): :func:`noise_sigma`
+    (``sigma``, where the caller has it) in mean edge lengths over :data:`NOISE_CHANNEL_UNIT`, at
+    most :data:`NOISE_CHANNEL_CAP`. Scale-free, so a mesh reads the same in any units."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    edge = mesh.mean_edge_length(vertices, np.asarray(faces))
+    sigma = noise_sigma(vertices, faces) if sigma is None else sigma
+    if not edge > 0:
+        return 0.0
+    return float(min(sigma / edge / NOISE_CHANNEL_UNIT, NOISE_CHANNEL_CAP))
+
+
 def bound_displacement(start: np.ndarray, faces: np.ndarray, moved: np.ndarray, bound: float = NOISE_BOUND,
                        sigma: float | None = None) -> np.ndarray:
     """``moved [n_vertex, 3]`` with each vertex's displacement from ``start`` shortened to at most

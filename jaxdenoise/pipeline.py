@@ -83,15 +83,17 @@ def denoise(
     # runs on a second thread while the network runs: JAX computes asynchronously, and numpy
     # releases the interpreter in its heavy loops, so the two overlap on a multi-core machine.
     with ThreadPoolExecutor(max_workers=1) as pool:
-        sigma = pool.submit(noise_level.noise_sigma, prepared.vertices, prepared.faces) \
-            if options.noise_bound is not None else None
+        # A network with the noise channel needs the estimate first; the bound then reuses it.
+        needed = options.noise_bound is not None or config.noise_channel
+        sigma = pool.submit(noise_level.noise_sigma, prepared.vertices, prepared.faces) if needed else None
         graphs = pool.submit(facet_graph.extended_and_dual, prepared.faces) if options.refinement != "none" else None
+        known = sigma.result() if config.noise_channel else None
         if config.multi_scale:  # paper 6.5: every level's normals, the coarsest first
-            levels = predict_multiscale(prepared, params, config, options, progress=progress)
+            levels = predict_multiscale(prepared, params, config, options, progress=progress, sigma=known)
             vertices = vertex_update.multiscale_update(prepared.vertices, prepared.faces, levels.normals,
                                                        levels.clusters, options.multiscale_iterations, direction=rays)
         else:
-            normals = predict_normals(prepared, params, config, options, progress=progress)
+            normals = predict_normals(prepared, params, config, options, progress=progress, sigma=known)
             vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
                                                      iterations=options.iterations, direction=rays)
         report("vertex update", 1, 1)
@@ -100,7 +102,7 @@ def denoise(
         vertices = refinement.run(options.refinement, vertices, prepared.faces,
                                   graphs=None if graphs is None else graphs.result(), direction=rays)
         report("refinement", 1, 1)
-        if sigma is not None:  # do no harm: no vertex moves further than the input's noise explains
+        if options.noise_bound is not None:  # do no harm: no vertex moves further than the input's noise explains
             vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound,
                                                       sigma=sigma.result())
             report("noise bound", 1, 1)
@@ -182,8 +184,8 @@ def averaged_outputs(params, config: unet.UNetConfig, inputs: features.NetworkIn
     return tuple(averaged) if config.multi_scale else averaged[0]
 
 
-def _inputs(vertices, faces, options: DenoiseOptions, border) -> features.NetworkInputs:
-    return features.network_inputs(vertices, faces, options.graph_kind, options.seed, border)
+def _inputs(vertices, faces, options: DenoiseOptions, border, noise=None) -> features.NetworkInputs:
+    return features.network_inputs(vertices, faces, options.graph_kind, options.seed, border, noise)
 
 
 def _border(prepared: mesh.PreparedMesh, config: unet.UNetConfig) -> np.ndarray | None:
@@ -192,15 +194,22 @@ def _border(prepared: mesh.PreparedMesh, config: unet.UNetConfig) -> np.ndarray 
     return prepared.border if config.border_channel else None
 
 
+def _noise(prepared: mesh.PreparedMesh, config: unet.UNetConfig, sigma: float | None) -> float | None:
+    """The noise channel of the whole mesh (None without one), from its noise estimate ``sigma``
+    where the caller has it: every patch gets the same, as the noise is the mesh's."""
+    return noise_level.noise_channel(prepared.vertices, prepared.faces, sigma) if config.noise_channel else None
+
+
 def _slice(border, face_ids):
     return None if border is None else border[face_ids]
 
 
-def _dispatch(params, config, vertices, faces, options: DenoiseOptions, border=None):
-    """Starts the network on one (sub)mesh (``border [n_face]``: its faces' border channel, where
-    the network has one); returns ``(inputs, output)``, the output still being computed (JAX
-    dispatches asynchronously), so the caller can prepare the next patch meanwhile."""
-    inputs = _inputs(vertices, faces, options, border)
+def _dispatch(params, config, vertices, faces, options: DenoiseOptions, border=None, noise=None):
+    """Starts the network on one (sub)mesh (``border [n_face]`` and ``noise``: its border and
+    noise channels, where the network has them); returns ``(inputs, output)``, the output still
+    being computed (JAX dispatches asynchronously), so the caller can prepare the next patch
+    meanwhile."""
+    inputs = _inputs(vertices, faces, options, border, noise)
     return inputs, averaged_outputs(params, config, inputs, options)
 
 
@@ -219,16 +228,19 @@ def _patches_of(prepared: mesh.PreparedMesh, options: DenoiseOptions):
 
 def predict_normals(
     prepared: mesh.PreparedMesh, params, config: unet.UNetConfig | None = None, options: DenoiseOptions | None = None,
-    *, progress: Progress | None = None,
+    *, progress: Progress | None = None, sigma: float | None = None,
 ) -> np.ndarray:
     """Denoised unit face normals ``[n_face, 3]`` of a prepared mesh, by patches where it is large
-    (``progress("network", k, n_patches)`` after each, as in :func:`denoise`)."""
+    (``progress("network", k, n_patches)`` after each, as in :func:`denoise`). ``sigma``: the
+    mesh's :func:`jaxdenoise.noise_level.noise_sigma` where the caller has it (a network with the
+    noise channel needs it; it is estimated here otherwise)."""
     config = unet.UNetConfig() if config is None else config
     options = DenoiseOptions() if options is None else options
     report = progress or (lambda stage, done, total: None)
-    border = _border(prepared, config)
+    border, noise = _border(prepared, config), _noise(prepared, config, sigma)
     if prepared.n_faces <= options.patch_faces:
-        normals = _in_caller_order(*_dispatch(params, config, prepared.vertices, prepared.faces, options, border))
+        normals = _in_caller_order(*_dispatch(params, config, prepared.vertices, prepared.faces, options, border,
+                                              noise))
         report("network", 1, 1)
         return normals
     normals = np.zeros((prepared.n_faces, 3))
@@ -240,7 +252,8 @@ def predict_normals(
 
     for k, patch in enumerate(cut):
         sub_vertices, sub_faces, _ = patches.submesh(prepared.vertices, prepared.faces, patch.face_ids)
-        started = (patch, *_dispatch(params, config, sub_vertices, sub_faces, options, _slice(border, patch.face_ids)))
+        started = (patch, *_dispatch(params, config, sub_vertices, sub_faces, options, _slice(border, patch.face_ids),
+                                     noise))
         if running is not None:
             finish(*running)
             report("network", k, len(cut))
@@ -264,8 +277,9 @@ class MultiScaleNormals(NamedTuple):
     clusters: list
 
 
-def _predict_one_multiscale(params, config, vertices, faces, options: DenoiseOptions, border=None) -> MultiScaleNormals:
-    inputs = _inputs(vertices, faces, options, border)
+def _predict_one_multiscale(params, config, vertices, faces, options: DenoiseOptions, border=None,
+                            noise=None) -> MultiScaleNormals:
+    inputs = _inputs(vertices, faces, options, border, noise)
     outputs = averaged_outputs(params, config, inputs, options)
     counts = [int(np.asarray(g.node_mask).sum()) for g in inputs.hierarchy.graphs]
     levels = [np.asarray(o, dtype=np.float64)[:n] for o, n in zip(outputs, counts)]
@@ -278,7 +292,7 @@ def _predict_one_multiscale(params, config, vertices, faces, options: DenoiseOpt
 
 def predict_multiscale(
     prepared: mesh.PreparedMesh, params, config: unet.UNetConfig, options: DenoiseOptions | None = None,
-    *, progress: Progress | None = None,
+    *, progress: Progress | None = None, sigma: float | None = None,
 ) -> MultiScaleNormals:
     """The normals of every level of a multi-scale network, by patches where the mesh is large.
 
@@ -290,9 +304,9 @@ def predict_multiscale(
         raise ValueError("predict_multiscale needs a network with multi_scale=True")
     options = DenoiseOptions() if options is None else options
     report = progress or (lambda stage, done, total: None)
-    border = _border(prepared, config)
+    border, noise = _border(prepared, config), _noise(prepared, config, sigma)
     if prepared.n_faces <= options.patch_faces:
-        levels = _predict_one_multiscale(params, config, prepared.vertices, prepared.faces, options, border)
+        levels = _predict_one_multiscale(params, config, prepared.vertices, prepared.faces, options, border, noise)
         report("network", 1, 1)
         return levels
     face_normals = np.zeros((prepared.n_faces, 3))
@@ -302,7 +316,8 @@ def predict_multiscale(
     cut = _patches_of(prepared, options)
     for k, patch in enumerate(cut):
         sub_vertices, sub_faces, _ = patches.submesh(prepared.vertices, prepared.faces, patch.face_ids)
-        out = _predict_one_multiscale(params, config, sub_vertices, sub_faces, options, _slice(border, patch.face_ids))
+        out = _predict_one_multiscale(params, config, sub_vertices, sub_faces, options, _slice(border, patch.face_ids),
+                                      noise)
         core = patch.core_mask
         face_normals[patch.face_ids[core]] = out.normals[0][core]
         face_cluster[patch.face_ids[core]] = out.clusters[0][core] + offset1

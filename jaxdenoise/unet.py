@@ -54,8 +54,9 @@ class UNetConfig:
       m: FeaSt weight matrices per convolution (paper 6.1: 9).
       widths: feature widths of levels 0, 1, 2 (32, 64, 128).
       head_width: hidden width of the per-face dense head (1024).
-      in_features: input width: 6 for ``[normal, barycentre]``, 7 with ``border_channel``. Stated,
-        not derived, so a saved config says what its first layer takes; a mismatch is refused.
+      in_features: input width: 6 for ``[normal, barycentre]``, one more with ``border_channel``
+        and one more with ``noise_channel``. Stated, not derived, so a saved config says what its
+        first layer takes; a mismatch is refused.
       assignment: FeaSt assignment, ``"paper"`` (eq. 2) or ``"translation_invariant"`` (FeaStNet).
       layout: FeaSt layout (:data:`jaxdenoise.feast.LAYOUTS`); ``"auto"`` picks by layer shape.
       multi_scale: dense heads at levels 1 and 2 too (paper 6.5); :func:`apply` then returns the
@@ -95,6 +96,11 @@ class UNetConfig:
         and every convolution's assignment gets the offsets ``(p_j - p_i)`` in local spacings,
         translation-invariant, from the barycentres at level 0 and their cluster means at levels
         1 and 2 (:func:`jaxdenoise.feast.edge_features`, ``"offsets"``).
+      noise_channel: one more input after the others (beyond the paper): the input's estimated
+        noise level (:func:`jaxdenoise.noise_level.noise_channel`, from the mesh alone: near 0 on
+        a clean mesh, about 0.45 / 0.85 / 1.2 at the paper's n1 / n2 / n3), the same on every face
+        of the whole mesh (of the training example's patch in training), so the network can
+        filter as hard as the noise asks and leave a clean mesh alone. Not rotated by a frame.
       head_output: ``"free"`` (the paper's head, plus the blend where ``filter_blend`` is on) or
         ``"blend"`` (beyond the paper; needs ``filter_blend``): the level-0 head's normal is the
         blend of its bases alone, with no free output of its own, and the blend starts at the noisy
@@ -123,20 +129,23 @@ class UNetConfig:
     edge_inputs: str = "none"
     positions: str = "features"
     head_output: str = "free"
+    noise_channel: bool = False
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
             raise ValueError(f"widths needs {N_LEVELS} entries, got {self.widths}")
         if self.in_features < 6:
             raise ValueError(f"in_features must be at least 6 (normal and barycentre), got {self.in_features}")
-        if not isinstance(self.border_channel, bool):
-            raise ValueError(f"border_channel must be True or False, got {self.border_channel!r}")
+        for name in ("border_channel", "noise_channel"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         # Nothing builds other inputs, so any other width would fail deep in the first convolution.
-        wanted = 7 if self.border_channel else 6
+        inputs = ["normal", "barycentre"] + ["border"] * self.border_channel + ["noise"] * self.noise_channel
+        wanted = 6 + self.border_channel + self.noise_channel
         if self.in_features != wanted:
-            inputs = "normal, barycentre and border (7)" if self.border_channel else "normal and barycentre (6)"
-            raise ValueError(f"in_features={self.in_features} does not match border_channel={self.border_channel}: "
-                             f"the inputs are {inputs}, so set in_features={wanted}")
+            raise ValueError(f"in_features={self.in_features} does not match border_channel={self.border_channel}, "
+                             f"noise_channel={self.noise_channel}: the inputs are {', '.join(inputs)} ({wanted}), "
+                             f"so set in_features={wanted}")
         if self.frame not in FRAMES:
             raise ValueError(f"frame must be one of {FRAMES}, got {self.frame!r}")
         if self.weight_init not in WEIGHT_INITS:

@@ -86,3 +86,26 @@ def test_a_border_of_the_wrong_length_is_refused_with_the_counts():
     vertices, faces = _noisy_sphere()
     with pytest.raises(ValueError, match=f"each of the {len(faces)} faces, got shape \\[5\\]"):
         features.network_inputs(vertices, faces, border=np.zeros(5, dtype=bool))
+
+
+def test_the_noise_channel_is_one_constant_column_after_the_border_and_zero_on_padding():
+    sphere = trimesh.creation.icosphere(2)
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    marked = np.zeros(len(faces), dtype=bool)
+    marked[[3, 50]] = True
+    plain = features.network_inputs(vertices, faces, border=marked)
+    inputs = features.network_inputs(vertices, faces, border=marked, noise=0.75)
+    n = len(faces)
+    assert inputs.features.shape == (plain.features.shape[0], features.N_FEATURES_WITH_BORDER + 1)
+    np.testing.assert_array_equal(inputs.features[:, :7], plain.features)
+    np.testing.assert_array_equal(inputs.features[:n, 7], np.float32(0.75))
+    assert not inputs.features[n:].any()
+    alone = features.network_inputs(vertices, faces, noise=0.0)
+    assert alone.features.shape[1] == 7 and not alone.features[:, 6].any()
+
+
+@pytest.mark.parametrize("noise", [-0.1, float("nan"), float("inf"), np.ones(3)])
+def test_a_noise_level_that_is_not_a_finite_number_at_least_zero_is_refused(noise):
+    vertices, faces = _noisy_sphere()
+    with pytest.raises(ValueError, match="noise must be a finite level >= 0"):
+        features.network_inputs(vertices, faces, noise=noise)

@@ -136,3 +136,19 @@ def test_a_noisy_mesh_is_still_denoised():
     unbounded = metrics.mean_angular_error(pipeline.denoise(noisy, options=DenoiseOptions(noise_bound=None)), clean)
     assert after < 0.5 * before, (before, after)
     assert after <= unbounded + 0.1, (after, unbounded)
+
+
+def test_the_noise_channel_reads_the_estimate_in_units_of_the_noise_of_n2_whatever_the_mesh_s_units():
+    vertices, faces = plane_grid()
+    edge = mesh.mean_edge_length(vertices, faces)
+    assert noise_level.noise_channel(vertices, faces) == 0.0  # clean
+    rng = np.random.default_rng(4)
+    noisy = vertices + np.outer(rng.normal(size=len(vertices)) * 0.2 * edge, [0.0, 0.0, 1.0])
+    value = noise_level.noise_channel(noisy, faces)
+    expected = noise_level.noise_sigma(noisy, faces) / mesh.mean_edge_length(noisy, faces) / noise_level.NOISE_CHANNEL_UNIT
+    assert value == pytest.approx(expected) and 0.7 < value < 1.3  # n2's noise reads about 1
+    rotated = 1000.0 * noisy @ random_rotation(1).T + 5.0
+    assert noise_level.noise_channel(rotated, faces) == pytest.approx(value, rel=1e-6)
+    # The caller's estimate is used as given, and the value is capped.
+    assert noise_level.noise_channel(noisy, faces, sigma=0.0) == 0.0
+    assert noise_level.noise_channel(noisy, faces, sigma=1e6) == noise_level.NOISE_CHANNEL_CAP

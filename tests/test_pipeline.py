@@ -15,7 +15,7 @@ import pytest
 import trimesh
 
 import jaxdenoise
-from jaxdenoise import features, frame, graph, mesh, pipeline, unet, vertex_update
+from jaxdenoise import features, frame, graph, mesh, noise_level, pipeline, unet, vertex_update
 from tests.helpers import TINY
 
 # The tests run these networks (one program per padded shape): the paper's, which sees absolute
@@ -370,9 +370,9 @@ def _captured_borders(monkeypatch):
     seen = []
     real = features.network_inputs
 
-    def spy(vertices, faces, graph_kind="extended", seed=0, border=None):
+    def spy(vertices, faces, graph_kind="extended", seed=0, border=None, noise=None):
         seen.append((np.asarray(vertices)[faces], None if border is None else np.asarray(border).copy()))
-        return real(vertices, faces, graph_kind, seed, border)
+        return real(vertices, faces, graph_kind, seed, border, noise)
 
     monkeypatch.setattr(features, "network_inputs", spy)
     return seen
@@ -462,3 +462,35 @@ def test_a_mesh_whose_every_face_is_on_its_border_comes_back_unchanged_with_a_wa
     np.testing.assert_array_equal(out.vertices, vertices)
     np.testing.assert_array_equal(out.faces, faces)
     assert out is not strip and np.array_equal(strip.vertices, vertices)
+
+
+# The noise channel (beyond the paper): the whole mesh's noise estimate, the same in every patch.
+
+NOISY_NET = NET.replace(noise_channel=True, in_features=7)
+
+
+def test_the_noise_channel_holds_the_whole_mesh_s_estimate_in_every_patch(monkeypatch):
+    params = unet.init_params(jax.random.key(3), NOISY_NET)
+    prepared = mesh.prepare(noisy_mesh())
+    expected = noise_level.noise_channel(prepared.vertices, prepared.faces)
+    assert expected > 0.1  # the test mesh is noisy
+    seen = []
+    real = features.network_inputs
+
+    def spy(vertices, faces, graph_kind="extended", seed=0, border=None, noise=None):
+        seen.append(noise)
+        return real(vertices, faces, graph_kind, seed, border, noise)
+
+    monkeypatch.setattr(features, "network_inputs", spy)
+    options = jaxdenoise.DenoiseOptions(patch_faces=800, halo_rings=4)
+    normals = jaxdenoise.predict_normals(prepared, params, NOISY_NET, options)
+    assert len(seen) > 1 and seen == [pytest.approx(expected)] * len(seen) and np.isfinite(normals).all()
+    # A caller's estimate is used as it is, and it reaches the network's output.
+    sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces)
+    np.testing.assert_array_equal(jaxdenoise.predict_normals(prepared, params, NOISY_NET, options, sigma=sigma),
+                                  normals)
+    assert np.abs(jaxdenoise.predict_normals(prepared, params, NOISY_NET, options, sigma=3 * sigma) - normals).max() > 1e-4
+    # And denoise runs with it, on a mesh the bound leaves alone or not.
+    for bound in (None, 3.0):
+        out = pipeline.denoise(noisy_mesh(), params, NOISY_NET, jaxdenoise.DenoiseOptions(iterations=5, noise_bound=bound))
+        assert np.isfinite(out.vertices).all() and not np.array_equal(out.vertices, noisy_mesh().vertices)

@@ -200,3 +200,21 @@ def test_a_six_input_model_starts_a_border_channel_network_at_its_own_output(tmp
     with pytest.raises(ValueError, match="down0"):
         other_path = weights.save_model(tmp_path / "other.msgpack", other, PLAIN.replace(widths=(12, 16, 16)))
         checkpoint.initial_params(other_path, unet.init_params(jax.random.key(8), BORDERED))
+
+
+def test_a_border_channel_model_starts_a_network_with_the_noise_channel_too_at_its_own_output(tmp_path):
+    sphere = trimesh.creation.icosphere(2)
+    vertices = np.asarray(sphere.vertices)
+    noisy = vertices + 0.02 * np.random.default_rng(2).normal(size=vertices.shape)
+    bordered_example = make_example(noisy, vertices, np.asarray(sphere.faces), border_channel=True)
+    both_example = make_example(noisy, vertices, np.asarray(sphere.faces), border_channel=True, noise_channel=True)
+    assert both_example.features.shape[1] == 8 and both_example.features[0, 7] > 0
+    both = BORDERED.replace(noise_channel=True, in_features=8)
+    old = unet.init_params(jax.random.key(7), BORDERED)
+    path = weights.save_model(tmp_path / "seven.msgpack", old, BORDERED)
+    started = checkpoint.initial_params(path, unet.init_params(jax.random.key(8), both))
+    assert float(jnp.abs(started["down0"]["W"][:, 7]).max()) == 0.0
+    out = _outputs(started, both_example, both)
+    np.testing.assert_allclose(out, _outputs(old, bordered_example, BORDERED), atol=1e-6)
+    moved = _outputs(_moved(started, ("down0", "W"), (slice(None), 7)), both_example, both)
+    assert np.abs(moved - out).max() > 1e-3

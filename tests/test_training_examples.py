@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxdenoise import features, mesh, noise, patches
+from jaxdenoise import features, mesh, noise, noise_level, patches
 from jaxdenoise.training.config import TrainConfig
 from jaxdenoise.training.examples import (ExamplePool, ExampleSource, TrainingMesh, crease_angles, make_example,
                                           manifest_categories, scan_training_meshes, split_validation, training_mesh,
@@ -61,12 +61,34 @@ def test_a_border_channel_example_marks_the_mesh_s_border_not_its_patch_s_outlin
     np.testing.assert_array_equal(example.features[:example.n_faces, 6], expected.astype(np.float32))
 
 
+def test_a_noise_channel_example_holds_its_own_noise_estimate_near_zero_when_clean(ico):
+    face_ids = np.arange(0, 1280, 2)
+    clean = make_example(ico.vertices, ico.vertices, ico.faces, face_ids, noise_channel=True)
+    # A clean coarse sphere reads a third of n1's 0.45 at most.
+    assert clean.features.shape[1] == 7 and float(np.abs(clean.features[:clean.n_faces, 6]).max()) < 0.15
+    offset = noise.displacements(ico.vertices, ico.faces, 0.2, rng=3)
+    noisy = make_example(ico.vertices + offset, ico.vertices, ico.faces, face_ids, noise_channel=True)
+    # The estimate of the example's own faces, in the frame inference normalises into.
+    prepared = mesh.prepare(trimesh.Trimesh(ico.vertices + offset, ico.faces, process=False))
+    sub_vertices, sub_faces, _ = patches.submesh(prepared.vertices, prepared.faces, face_ids)
+    expected = noise_level.noise_channel(sub_vertices, sub_faces)
+    assert expected > 0.4
+    np.testing.assert_allclose(noisy.features[:noisy.n_faces, 6], expected, rtol=1e-6)
+    assert not noisy.features[noisy.n_faces:].any()
+    plain = make_example(ico.vertices + offset, ico.vertices, ico.faces, face_ids)
+    np.testing.assert_array_equal(noisy.features[:, :6], plain.features)
+
+
 def test_a_border_channel_network_gets_border_channel_examples(small):
     network = tiny_train_config().network.replace(border_channel=True, in_features=7)
     config = tiny_train_config(network=network)
     assert ExampleSource([small], config).build(0).features.shape[1] == 7
     assert validation_examples([small], config)[0].features.shape[1] == 7
     assert ExampleSource([small], tiny_train_config()).build(0).features.shape[1] == 6
+    both = tiny_train_config().network.replace(border_channel=True, noise_channel=True, in_features=8)
+    config = tiny_train_config(network=both)
+    assert ExampleSource([small], config).build(0).features.shape[1] == 8
+    assert validation_examples([small], config)[0].features.shape[1] == 8
 
 
 def test_chamfer_examples_carry_the_noisy_mesh_in_network_order_and_clean_points(small):

@@ -355,6 +355,9 @@ def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_corr
     ({"layout": "dense"}, "layout must be"), ({"in_features": 7}, "border_channel=False.*in_features=6"),
     ({"border_channel": True}, "in_features=6 does not match border_channel=True.*in_features=7"),
     ({"border_channel": 1, "in_features": 7}, "border_channel must be True or False"),
+    ({"noise_channel": True}, "in_features=6 does not match.*noise_channel=True.*noise \\(7\\).*in_features=7"),
+    ({"noise_channel": True, "border_channel": True, "in_features": 7}, "border, noise \\(8\\).*in_features=8"),
+    ({"noise_channel": 1, "in_features": 7}, "noise_channel must be True or False"),
     ({"head_output": "blend"}, "head_output='blend'.*filter_blend is off"), ({"head_output": "mixed"}, "head_output must"),
 ])
 def test_a_network_that_cannot_work_is_refused_by_value(changes, words):

@@ -24,7 +24,7 @@ import jax
 import numpy as np
 import trimesh
 
-from jaxdenoise import features, graph, mesh, patches, unet, vertex_update, weights
+from jaxdenoise import features, graph, mesh, noise_level, patches, unet, vertex_update, weights
 from jaxdenoise.options import DENOISE_ITERATIONS, DenoiseOptions
 
 Stage = tuple  # (params, jaxdenoise.unet.UNetConfig)
@@ -55,7 +55,9 @@ def first_stage(noisy: np.ndarray, faces: np.ndarray, face_ids: np.ndarray | Non
     if prepared.too_small or prepared.border.all():  # denoise leaves such a mesh as it is
         return out
     inputs = features.network_inputs(prepared.vertices, prepared.faces, _INFERENCE.graph_kind, _INFERENCE.seed,
-                                     prepared.border if network.border_channel else None)
+                                     prepared.border if network.border_channel else None,
+                                     noise_level.noise_channel(prepared.vertices, prepared.faces)
+                                     if network.noise_channel else None)
     predicted = np.asarray(_apply(params, inputs.features, graph.to_device(inputs.hierarchy), network))
     normals = np.empty((len(inputs.order), 3))
     normals[inputs.order] = predicted[: len(inputs.order)]

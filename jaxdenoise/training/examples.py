@@ -23,7 +23,7 @@ import jax
 import numpy as np
 import trimesh
 
-from jaxdenoise import features, graph, mesh, metrics, noise, patches, vertex_update
+from jaxdenoise import features, graph, mesh, metrics, noise, noise_level, patches, vertex_update
 from jaxdenoise.facet_graph import facet_graph
 from jaxdenoise.training import cascade
 from jaxdenoise.training.config import TrainConfig
@@ -260,6 +260,7 @@ def make_example(
     chamfer_points: int = 0,
     chamfer_target: str = "surface",
     border_channel: bool = False,
+    noise_channel: bool = False,
 ) -> Example:
     """An :class:`Example` from noisy and clean positions sharing ``faces``.
 
@@ -270,7 +271,10 @@ def make_example(
     ``chamfer_target="vertices"`` the targets are instead the clean vertices of the same faces
     (eq. 7-8's V), padded to a ladder bucket. ``border_channel`` adds the network's seventh input
     (:attr:`jaxdenoise.unet.UNetConfig.border_channel`), from the whole mesh's boundary as at
-    inference, so a patch's cut edges are not marked.
+    inference, so a patch's cut edges are not marked. ``noise_channel`` adds the noise input
+    (:attr:`jaxdenoise.unet.UNetConfig.noise_channel`), estimated on the example's own faces: at
+    inference it is the whole mesh's, which a patch of thousands of faces under the same noise
+    reads alike (the estimate is a median), at a fraction of the cost per example.
     """
     clean_vertices = np.asarray(clean_vertices, dtype=np.float64)
     prepared = mesh.prepare(trimesh.Trimesh(vertices=noisy_vertices, faces=faces, process=False))
@@ -284,7 +288,8 @@ def make_example(
         clean_faces = clean_faces[face_ids]
         border = None if border is None else border[face_ids]
     # The same preprocessing as inference (Morton order, hierarchy, features, padding).
-    inputs = features.network_inputs(vertices, sub_faces, graph_kind, seed, border)
+    level_in = noise_level.noise_channel(vertices, sub_faces) if noise_channel else None
+    inputs = features.network_inputs(vertices, sub_faces, graph_kind, seed, border, level_in)
     clean_normals = clean_normals[inputs.order]
     valid = np.flatnonzero(np.linalg.norm(clean_normals, axis=1) > 0).astype(np.int32)
     extra = None
@@ -365,7 +370,7 @@ class ExampleSource:
         noisy = _first_stage(noisy, m.faces, face_ids, config)
         return make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, int(rng.integers(2**31)),
                             m.name, level, source, _chamfer_points(config), config.chamfer_target,
-                            config.network.border_channel)
+                            config.network.border_channel, config.network.noise_channel)
 
 
 def validation_draws(meshes: Sequence[TrainingMesh], config: TrainConfig):
@@ -392,7 +397,7 @@ def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> 
     what its first stage makes of each."""
     return [make_example(_first_stage(noisy, m.faces, face_ids, config), m.vertices, m.faces, face_ids,
                          config.graph_kind, 0, m.name, level, source, _chamfer_points(config), config.chamfer_target,
-                         config.network.border_channel)
+                         config.network.border_channel, config.network.noise_channel)
             for m, level, noisy, face_ids, source in validation_draws(meshes, config)]
 
 
