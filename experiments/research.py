@@ -142,6 +142,12 @@ ARMS = (
     Arm("blend_clean_architecture9", "blend_clean with architecture9's positions (to the assignment only, as "
         "offsets in local spacings)", network={"filter_blend": 4, "blend_bilateral": 5, "positions": "assignment"},
         train={"clean_fraction": 1 / 6}),
+    # Clean examples teach a network that cannot tell clean from noisy input to blur a little of
+    # both: told the input's noise level, it need not.
+    Arm("blend_clean_noise", "blend_clean with the noise channel: the input's estimated noise level as one more "
+        "input on every face (UNetConfig.noise_channel, beyond the paper)",
+        network={"filter_blend": 4, "blend_bilateral": 5, "noise_channel": True, "in_features": 7},
+        train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
