@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from experiments import evaluation
-from experiments.configs import ExperimentConfig, bundled, get_config, override, validate
+from experiments.configs import ExperimentConfig, bundled, get_config, override_all, validate
 import numpy as np
 
 from jaxdenoise import mesh, metrics, patches, pipeline, refinement, training, weights
@@ -425,8 +425,7 @@ def main(argv=None) -> int:
     try:
         arms = [arm_named(name) for name in names]
         base = base_config() if args.base == "research" else get_config("test")
-        for assignment in args.set:
-            base = override(base, assignment)
+        base = override_all(base, args.set)
     except ValueError as error:
         parser.error(str(error))
     pipeline.enable_compilation_cache()

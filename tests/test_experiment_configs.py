@@ -46,6 +46,18 @@ def test_set_refuses_what_it_cannot_apply_naming_the_path(assignment, message):
         configs.override(configs.get_config("test"), assignment)
 
 
+def test_fields_that_must_agree_change_together_and_a_later_set_of_one_path_wins():
+    base = configs.get_config("test")
+    # One at a time, either change leaves a network whose inputs do not add up.
+    with pytest.raises(ValueError, match="in_features"):
+        configs.override(base, "train.network.noise_channel=true")
+    both = configs.override_all(base, ["train.network.noise_channel=true", "train.network.in_features=7",
+                                       "train.steps=3", "train.steps=5"])
+    assert both.train.network.noise_channel and both.train.network.in_features == 7 and both.train.steps == 5
+    assert both.train.network.replace(noise_channel=False, in_features=6) == base.train.network
+    assert configs.override_all(base, []) == base
+
+
 def test_command_line_set_is_applied_after_the_named_config():
     import argparse
 

@@ -116,23 +116,43 @@ def _parse(text: str, kind, current, path: str):
 def override(config, assignment: str):
     """``config`` (a frozen dataclass) with one ``PATH=VALUE`` applied, ``PATH`` a dotted field
     path such as ``train.network.frame``; the value is parsed as the field's type."""
-    path, sep, text = assignment.partition("=")
-    if not sep:
-        raise ValueError(f"--set needs PATH=VALUE, got {assignment!r}")
-    head, _, rest = path.strip().partition(".")
+    return override_all(config, [assignment])
+
+
+def override_all(config, assignments):
+    """``config`` with every ``PATH=VALUE`` of ``assignments`` applied (a later one of the same path
+    wins), those of one group of fields in one replacement: fields that must agree, such as
+    ``train.network.noise_channel`` and ``train.network.in_features``, change together."""
+    changes = {}
+    for assignment in assignments:
+        path, sep, text = assignment.partition("=")
+        if not sep:
+            raise ValueError(f"--set needs PATH=VALUE, got {assignment!r}")
+        changes[path.strip()] = text
+    return _apply(config, changes, "")
+
+
+def _apply(config, changes: dict, prefix: str):
     fields = {f.name: f for f in dataclasses.fields(config)}
-    if head not in fields:
-        raise ValueError(f"--set {path}: {type(config).__name__} has no field {head!r} "
-                         f"(fields: {', '.join(fields)})")
-    current = getattr(config, head)
-    if rest:
+    direct, nested = {}, {}
+    for path, text in changes.items():
+        head, _, rest = path.partition(".")
+        if head not in fields:
+            raise ValueError(f"--set {prefix}{path}: {type(config).__name__} has no field {head!r} "
+                             f"(fields: {', '.join(fields)})")
+        if rest:
+            nested.setdefault(head, {})[rest] = text
+        else:
+            direct[head] = text
+    hints = typing.get_type_hints(type(config))
+    values = {head: _parse(text.strip(), hints[head], getattr(config, head), prefix + head)
+              for head, text in direct.items()}
+    for head, group in nested.items():
+        current = values.get(head, getattr(config, head))
         if not dataclasses.is_dataclass(current):
-            raise ValueError(f"--set {path}: {head} is not a group of fields")
-        value = override(current, f"{rest}={text}")
-    else:
-        kind = typing.get_type_hints(type(config))[head]
-        value = _parse(text.strip(), kind, current, path)
-    return dataclasses.replace(config, **{head: value})
+            raise ValueError(f"--set {prefix}{head}.{next(iter(group))}: {head} is not a group of fields")
+        values[head] = _apply(current, group, f"{prefix}{head}.")
+    return dataclasses.replace(config, **values)
 
 
 def multiscale_schedules(text: str) -> list[tuple[int, int, int]]:
@@ -186,9 +206,7 @@ def config_from_arguments(args) -> ExperimentConfig:
         config = config.replace_train(steps=args.steps)
     if args.levels:
         config = config.replace(test_levels=tuple(args.levels))
-    for assignment in args.set:
-        config = override(config, assignment)
-    return config
+    return override_all(config, args.set)
 
 
 def distribution_from_arguments(args):
