@@ -110,13 +110,16 @@ def planar_sigma(vertices: np.ndarray, faces: np.ndarray) -> float:
     return float(value) * mesh.mean_edge_length(vertices, faces) / PLANAR_PER_SIGMA
 
 
-def noise_sigma(vertices: np.ndarray, faces: np.ndarray) -> float:
+def noise_sigma(vertices: np.ndarray, faces: np.ndarray, open_mesh: bool | None = None) -> float:
     """The estimated standard deviation of the input's noise along its normals, in the mesh's
     units: the smaller of :func:`smooth_sigma` and :func:`planar_sigma`, except on the terraces
-    of a quantised depth map (the module docstring), where it is :func:`smooth_sigma`."""
+    of a quantised depth map (the module docstring), where it is :func:`smooth_sigma`.
+    ``open_mesh``: whether the mesh has a boundary, for the terrace rule (default: whether
+    ``faces`` have one); a patch passes its whole mesh's, as its own outline is not a boundary."""
     smooth, planar = smooth_sigma(vertices, faces), planar_sigma(vertices, faces)
     edge = mesh.mean_edge_length(np.asarray(vertices, dtype=np.float64), np.asarray(faces))
-    if planar < PLANAR_NOTHING * edge and smooth >= TERRACE_SMOOTH * edge and mesh.border_faces(faces).any():
+    open_mesh = bool(mesh.border_faces(faces).any()) if open_mesh is None else open_mesh
+    if planar < PLANAR_NOTHING * edge and smooth >= TERRACE_SMOOTH * edge and open_mesh:
         return smooth
     return min(smooth, planar)
 
@@ -128,13 +131,15 @@ NOISE_CHANNEL_UNIT = 0.2
 NOISE_CHANNEL_CAP = 5.0
 
 
-def noise_channel(vertices: np.ndarray, faces: np.ndarray, sigma: float | None = None) -> float:
+def noise_channel(vertices: np.ndarray, faces: np.ndarray, sigma: float | None = None,
+                  open_mesh: bool | None = None) -> float:
     """The network's noise input (:attr:`jaxdenoise.unet.UNetConfig.noise_channel`): :func:`noise_sigma`
-    (``sigma``, where the caller has it) in mean edge lengths over :data:`NOISE_CHANNEL_UNIT`, at
-    most :data:`NOISE_CHANNEL_CAP`. Scale-free, so a mesh reads the same in any units."""
+    (``sigma``, where the caller has it; ``open_mesh`` as there) in mean edge lengths over
+    :data:`NOISE_CHANNEL_UNIT`, at most :data:`NOISE_CHANNEL_CAP`. Scale-free, so a mesh reads
+    the same in any units."""
     vertices = np.asarray(vertices, dtype=np.float64)
     edge = mesh.mean_edge_length(vertices, np.asarray(faces))
-    sigma = noise_sigma(vertices, faces) if sigma is None else sigma
+    sigma = noise_sigma(vertices, faces, open_mesh) if sigma is None else sigma
     if not edge > 0:
         return 0.0
     return float(min(sigma / edge / NOISE_CHANNEL_UNIT, NOISE_CHANNEL_CAP))

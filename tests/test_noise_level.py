@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxdenoise import mesh, metrics, noise, noise_level, pipeline, weights
+from jaxdenoise import facet_graph, mesh, metrics, noise, noise_level, patches, pipeline, weights
 from jaxdenoise.options import DenoiseOptions
 
 
@@ -152,3 +152,15 @@ def test_the_noise_channel_reads_the_estimate_in_units_of_the_noise_of_n2_whatev
     # The caller's estimate is used as given, and the value is capped.
     assert noise_level.noise_channel(noisy, faces, sigma=0.0) == 0.0
     assert noise_level.noise_channel(noisy, faces, sigma=1e6) == noise_level.NOISE_CHANNEL_CAP
+
+
+def test_a_patch_of_a_closed_mesh_is_not_taken_for_a_scan_s_terraces_when_told_its_mesh_is_closed():
+    # A patch of a coarse clean box: every face has a coplanar neighbour (planar reads nothing),
+    # its corners read as much smooth as a scan, and its cut outline is a border of its own.
+    box = trimesh.creation.box().subdivide().subdivide().subdivide()
+    ids = patches.training_patch(facet_graph.facet_graph(np.asarray(box.faces)), 400, np.random.default_rng(0))
+    vertices, faces, _ = patches.submesh(np.asarray(box.vertices), np.asarray(box.faces), ids)
+    assert mesh.border_faces(faces).any() and noise_level.planar_sigma(vertices, faces) == 0.0
+    assert noise_level.noise_sigma(vertices, faces) > 0  # taken for terraces
+    assert noise_level.noise_sigma(vertices, faces, open_mesh=False) == 0.0
+    assert noise_level.noise_channel(vertices, faces, open_mesh=False) == 0.0

@@ -5,6 +5,7 @@ import pytest
 import trimesh
 
 from jaxdenoise import features, mesh, noise, noise_level, patches
+from jaxdenoise.facet_graph import facet_graph
 from jaxdenoise.training.config import TrainConfig
 from jaxdenoise.training.examples import (ExamplePool, ExampleSource, TrainingMesh, crease_angles, make_example,
                                           manifest_categories, scan_training_meshes, split_validation, training_mesh,
@@ -77,6 +78,14 @@ def test_a_noise_channel_example_holds_its_own_noise_estimate_near_zero_when_cle
     assert not noisy.features[noisy.n_faces:].any()
     plain = make_example(ico.vertices + offset, ico.vertices, ico.faces, face_ids)
     np.testing.assert_array_equal(noisy.features[:, :6], plain.features)
+    # A patch of a closed clean box reads zero, as the whole box does: its cut outline is not
+    # taken for a scan's border.
+    box = trimesh.creation.box().subdivide().subdivide().subdivide()
+    ids = patches.training_patch(facet_graph(np.asarray(box.faces)), 400, np.random.default_rng(0))
+    sub_vertices, sub_faces, _ = patches.submesh(np.asarray(box.vertices), np.asarray(box.faces), ids)
+    assert noise_level.noise_channel(sub_vertices, sub_faces) > 0.3  # alone, the patch looks open
+    patch = make_example(box.vertices, box.vertices, box.faces, ids, noise_channel=True)
+    assert not patch.features[:, 6].any()
 
 
 def test_a_border_channel_network_gets_border_channel_examples(small):

@@ -288,7 +288,9 @@ def make_example(
         clean_faces = clean_faces[face_ids]
         border = None if border is None else border[face_ids]
     # The same preprocessing as inference (Morton order, hierarchy, features, padding).
-    level_in = noise_level.noise_channel(vertices, sub_faces) if noise_channel else None
+    # The whole mesh says whether it is open: a patch's outline would pass for a scan's border.
+    level_in = noise_level.noise_channel(vertices, sub_faces, open_mesh=bool(prepared.border.any())) \
+        if noise_channel else None
     inputs = features.network_inputs(vertices, sub_faces, graph_kind, seed, border, level_in)
     clean_normals = clean_normals[inputs.order]
     valid = np.flatnonzero(np.linalg.norm(clean_normals, axis=1) > 0).astype(np.int32)
