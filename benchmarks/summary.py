@@ -511,18 +511,25 @@ def validation_levels_section() -> list[str]:
     out = []
     for name, title in (("validation_levels", "Models on the held-back training meshes, by level"),
                         ("validation_levels_cascade", "A cascade on the held-back training meshes, by level"),
-                        ("validation_levels_stage_clean3", "Short stages with clean examples, by level")):
+                        ("validation_levels_stage_clean3", "Short stages with clean examples, by level"),
+                        ("validation_levels_stage_clean_bilateral", "A short stage with bilateral edge inputs"),
+                        ("validation_levels_stage_clean_noise", "A short stage with the noise channel")):
         result = load(name)
         if not result:
             continue
-        means = [r for r in result["rows"] if r["mesh"] == "mean"]
+        means = [r for r in result["rows"] if r["mesh"] == "mean" and r["metric"] == "validation_raw_deg"]
+        creases = [r for r in result["rows"] if r["mesh"] == "mean" and r["metric"].startswith("clean_cad_")]
         levels = list(dict.fromkeys(r["level"] for r in means))
+        parts = [("near", "clean CAD near creases"), ("away", "away")] if creases else []
         body = [[model] + [f"{value(means, model=model, level=level):.3f}" for level in levels]
+                + [f"{value(creases, model=model, metric=f'clean_cad_{part}_creases_deg'):.2f}" for part, _ in parts]
                 for model in dict.fromkeys(r["model"] for r in means)]
+        note = (" Then the raw normals on the clean CAD training meshes themselves, next to creases and away "
+                "from them, as the research arms score them (degrees)." if creases else "")
         out += section(title, name, result,
                        f"The raw normals' mean angle (degrees) on the draws training validates on "
                        f"({', '.join(result.get('meshes', []))}), per level; `A -> B`: B on what A and the vertex "
-                       f"update made of each draw.") + table(["model"] + levels, body) + [""]
+                       f"update made of each draw.{note}") + table(["model"] + levels + [h for _, h in parts], body) + [""]
     return out
 
 
@@ -544,13 +551,30 @@ def scans_gt_section() -> list[str]:
         ["method", "angular error (deg)", "vertex distance (diagonal)"], body)
 
 
+def noise_channel_section() -> list[str]:
+    result = load("noise_channel")
+    if not result:
+        return []
+    means = [r for r in result["rows"] if r["mesh"] == "mean"]
+    inputs = list(dict.fromkeys(r["input"] for r in means))
+    cell = lambda metric, name: next((f"{r['value']:.2f} ({r['min']:.2f}-{r['max']:.2f})" for r in means  # noqa: E731
+                                      if r["metric"] == metric and r["input"] == name), "")
+    body = [[name, cell("noise_channel_whole_mesh", name), cell("noise_channel_patch", name)] for name in inputs]
+    gap = value(result["rows"], metric="noise_channel_patch_minus_whole_abs_max")
+    return section("The noise channel on the training meshes", "noise_channel", result,
+                   f"`noise_level.noise_channel` (units of n2's noise) of each training mesh and of one "
+                   f"{result.get('patch_faces')}-face patch of it: mean (min-max) over the meshes per input; the "
+                   f"largest difference between a patch and its mesh: {gap:.2f}.") + table(
+        ["input", "whole mesh", "patch"], body)
+
+
 SECTIONS = (core_section, network_section, vertex_update_section, coarsening_section, train_section,
             baselines_section, quality_section, options_section, refinement_section, candidate_refinement_section,
             scans_section,
             clean_input_section, lambda: clean_input_section("clean_input_stage_clean"),
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
-            validation_levels_section, scans_gt_section)
+            validation_levels_section, noise_channel_section, scans_gt_section)
 
 
 def render() -> str:
