@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import meshes_or_say_why, result_name, write_results
+from benchmarks.common import meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import model_and_about, test_seed
 from jaxdenoise import facet_graph, mesh, metrics, pipeline
 from jaxdenoise.datasets import CNRDataset
@@ -57,7 +57,10 @@ def main(argv=None) -> int:
         return 0
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
-    names = args.test_meshes.split(",") if args.test_meshes else sorted(test.originals)
+    try:
+        names = subset(args.test_meshes, test.originals, "--test-meshes")
+    except ValueError as error:
+        parser.error(str(error))
     models = []  # (params, config, what the rows say of the model)
     for path in args.models or [None]:
         params, config, about = model_and_about(path)

@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.common import RESULTS, meshes_or_say_why, result_name, write_results
+from benchmarks.common import RESULTS, meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import LEVELS, bars, model_and_about, test_seed, tuned_params
 from experiments.evaluation import bars_table
 from jaxdenoise import baselines, mesh, metrics, noise_level, pipeline, refinement, vertex_update
@@ -83,6 +83,10 @@ def main(argv=None) -> int:
         described = f"{first_about['model']}, then {described}"
     pipeline.enable_compilation_cache()
     test = CNRDataset(root / "synthetic", "test")
+    try:
+        names = subset(args.test_meshes, test.originals, "--test-meshes")
+    except ValueError as error:
+        parser.error(str(error))
     bilateral = baselines.get("bilateral")
     bilateral_params = tuned_params("bilateral")
     rows = []
@@ -130,7 +134,6 @@ def main(argv=None) -> int:
               f"{values['angular_error_raw_normals'][0]:6.2f}  after VU {values['angular_error'][0]:6.2f} deg"
               f"  ({seconds:.1f} s)", flush=True)
 
-    names = args.test_meshes.split(",") if args.test_meshes else sorted(test.originals)
     for name in names:
         original = test.load_original(name)
         index, diagonal = metrics.SurfaceIndex(original), metrics.bounding_box_diagonal(original)

@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_baselines import DEFAULT_TUNE
-from benchmarks.common import meshes_or_say_why, result_name, write_results
+from benchmarks.common import meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import model_and_about
 from jaxdenoise import baselines, pipeline
 from jaxdenoise.datasets import CNRDataset
@@ -85,19 +85,21 @@ def main(argv=None) -> int:
     root = meshes_or_say_why()
     if root is None:
         return 0
+    train, test = CNRDataset(root / "synthetic", "train"), CNRDataset(root / "synthetic", "test")
+    try:
+        tune_names = subset(args.tune_meshes, train.originals, "--tune-meshes")
+        names = subset(args.test_meshes, test.originals, "--test-meshes")
+    except ValueError as error:
+        parser.error(str(error))
     params, config, about = model_and_about(args.model)
     pipeline.enable_compilation_cache()
     bilateral = baselines.get("bilateral")
-    train = CNRDataset(root / "synthetic", "train")
-    tune_names = args.tune_meshes.split(",")
     pairs = [(p.noisy, p.original) for p in train.fresh_pairs(args.strength, seed=TUNE_SEED, names=tune_names)]
     start = time.perf_counter()
     tuned = baselines.tune(bilateral, pairs, args.strength)
     print(f"tuned bilateral at {args.strength}: {tuned.score:.2f} deg on {', '.join(tune_names)}  {tuned.params}"
           f"  edges {tuned.edges}  ({len(tuned.trials)} points, {time.perf_counter() - start:.0f} s)", flush=True)
 
-    test = CNRDataset(root / "synthetic", "test")
-    names = args.test_meshes.split(",") if args.test_meshes else sorted(test.originals)
     rows = []
     for name in names:
         original = test.load_original(name)

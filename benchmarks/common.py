@@ -94,6 +94,21 @@ def timed(fn) -> tuple[float, object]:
     return time.perf_counter() - start, out
 
 
+def subset(text: str | None, known, what: str) -> list[str]:
+    """The comma-separated names of ``text`` (all of ``known``, sorted, when None), each checked
+    against ``known``; an unknown one raises ValueError naming it and the known ones, so that
+    a benchmark refuses it before any work instead of failing deep in a run."""
+    known = sorted(known)
+    if not text:
+        return known
+    names = [n.strip() for n in text.split(",") if n.strip()]
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        raise ValueError(f"{what}: no mesh named {', '.join(unknown) or repr(text)}; the meshes are "
+                         f"{', '.join(known)}")
+    return names
+
+
 def result_name(text: str) -> str:
     """An argparse ``type`` for ``--name NAME`` options: a plain file stem, so that
     ``benchmarks/results/NAME.json`` stays in that folder."""

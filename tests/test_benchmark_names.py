@@ -120,3 +120,28 @@ def test_the_summary_has_a_section_for_each_committed_results_file():
     for path in sorted(RESULTS.glob("*.json")):
         assert f"`{path.name}`" in text, f"RESULTS.md would not show {path.name}"
     assert "do not edit by hand" in text
+
+
+def test_a_subset_keeps_the_names_given_and_refuses_an_unknown_one_naming_the_known():
+    from benchmarks.common import subset
+
+    assert subset(None, ["b", "a"], "--test-meshes") == ["a", "b"]
+    assert subset("b, a", ["a", "b", "c"], "--test-meshes") == ["b", "a"]
+    with pytest.raises(ValueError, match="--test-meshes: no mesh named fandsk; the meshes are a, b"):
+        subset("a,fandsk", ["a", "b"], "--test-meshes")
+    with pytest.raises(ValueError, match="no mesh named ','"):
+        subset(",", ["a"], "--test-meshes")
+
+
+@pytest.mark.parametrize("bench", ["bench_quality", "bench_clean_input", "bench_strong_noise"])
+def test_an_unknown_test_mesh_is_refused_before_any_work(bench, capsys):
+    from benchmarks.common import meshes_dir
+
+    if meshes_dir() is None:
+        pytest.skip("the reference meshes are not here")
+    module = importlib.import_module(f"benchmarks.{bench}")
+    with pytest.raises(SystemExit) as stop:
+        module.main(["--test-meshes", "joint,no_such_mesh"])
+    assert stop.value.code == 2
+    err = capsys.readouterr().err
+    assert "no mesh named no_such_mesh" in err and "joint" in err
