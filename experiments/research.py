@@ -148,6 +148,10 @@ ARMS = (
         "input on every face (UNetConfig.noise_channel, beyond the paper)",
         network={"filter_blend": 4, "blend_bilateral": 5, "noise_channel": True, "in_features": 7},
         train={"clean_fraction": 1 / 6}),
+    Arm("blend_only_clean_noise", "blend_only_clean with the noise channel: a head that starts as the identity, "
+        "told when the input is clean", network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend",
+                                                  "noise_channel": True, "in_features": 7},
+        train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
