@@ -63,6 +63,20 @@ def test_init_from_starts_a_new_run_from_a_checkpoint(ico, split_run, tmp_path):
         train(wider, [ico], workdir=tmp_path / "wider", stream=io.StringIO())
 
 
+def test_a_grafted_run_with_a_new_weights_rate_resumes_exactly_and_moves_its_new_input(ico, split_run, tmp_path):
+    # The saved network has six inputs; this one adds the noise channel and speeds its weights up.
+    saved = split_run / "checkpoint.msgpack"
+    config = CONFIG.replace(steps=2, init_from=str(saved), new_weights_rate=20.0,
+                            network=TINY.replace(noise_channel=True, in_features=7))
+    whole = train(config, [ico], workdir=tmp_path / "whole", stream=io.StringIO())
+    first = train(config.replace(steps=1), [ico], workdir=tmp_path / "split", stream=io.StringIO())
+    resumed = train(config, [ico], workdir=tmp_path / "split", stream=io.StringIO())
+    assert first.state.step == 1 and leaves_equal(whole.params, resumed.params)
+    plain = train(config.replace(new_weights_rate=1.0), [ico], workdir=tmp_path / "plain", stream=io.StringIO())
+    moved = lambda result: float(abs(result.params["down0"]["W"][:, 6]).max())  # noqa: E731
+    assert moved(whole) > 5 * moved(plain) > 0
+
+
 def test_a_checkpoint_without_a_newer_nested_option_resumes_with_its_default(ico, split_run, tmp_path):
     from flax import serialization
 

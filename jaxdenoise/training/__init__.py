@@ -6,6 +6,7 @@
     coarse.py      coarse (decimated) versions of training meshes, for coarse examples
     losses.py      the angle and Chamfer losses, the optimiser and the jitted steps
     checkpoint.py  the whole state of a run, saved and resumed exactly
+    graft.py       a fine-tuning run's start from a saved network it extends, and which weights are new
     loop.py        train(): the loop, validation and checkpoints
     batch.py       batches of patches as one disjoint padded graph per device
     distributed.py data parallelism over devices, several processes (jax.distributed)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import numbers
 from dataclasses import dataclass
 
@@ -99,6 +100,10 @@ class TrainConfig:
       cascade_from: a model file whose network and vertex update first denoise every example's
         input (training and validation), so that this run trains the second stage of a cascade
         (:mod:`jaxdenoise.training.cascade`; not in the paper). None by default.
+      new_weights_rate: with ``init_from``, the learning rate's multiple for the weights the file
+        did not supply (:func:`jaxdenoise.training.graft.supplied_mask`: new layers, the zero-started
+        inputs and bases of a wider network), so that a short stage at a rate that keeps the rest
+        can still train what it added. 1 by default (one rate for all).
       coarse_fraction: the share of training examples drawn on a coarse version of their mesh
         (:mod:`jaxdenoise.training.coarse`: quadric decimation to ``coarse_ratio`` of its faces,
         fresh noise only, in the coarse mesh's own edge lengths; not in the paper), so that the
@@ -146,6 +151,7 @@ class TrainConfig:
     cascade_from: str | None = None
     coarse_fraction: float = 0.0
     coarse_ratio: float = 0.25
+    new_weights_rate: float = 1.0
 
     def __post_init__(self):
         for name in ("clean_fraction", "impulsive_fraction", "coarse_fraction"):
@@ -159,6 +165,12 @@ class TrainConfig:
         if isinstance(self.coarse_ratio, bool) or not isinstance(self.coarse_ratio, numbers.Real) \
                 or not 0.0 < self.coarse_ratio < 1.0:
             raise ValueError(f"coarse_ratio must be a share of the faces in (0, 1), got {self.coarse_ratio!r}")
+        rate = self.new_weights_rate
+        if isinstance(rate, bool) or not isinstance(rate, numbers.Real) or not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"new_weights_rate must be a finite multiple > 0 of the learning rate, got {rate!r}")
+        if rate != 1.0 and not self.init_from:
+            raise ValueError(f"new_weights_rate={rate} speeds up the weights init_from does not supply, but "
+                             f"init_from is not set: there are no new weights to tell apart")
         if self.cascade_from is not None and not (isinstance(self.cascade_from, str) and self.cascade_from):
             raise ValueError(f"cascade_from must name a model file, got {self.cascade_from!r}")
         if self.cascade_from is not None and self.unregistered:

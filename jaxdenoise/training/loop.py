@@ -17,7 +17,8 @@ import numpy as np
 
 from jaxdenoise.training import batch as batches
 from jaxdenoise.training import cascade, distributed
-from jaxdenoise.training.checkpoint import TrainState, init_state, initial_params, load_checkpoint, save_checkpoint
+from jaxdenoise.training.checkpoint import TrainState, init_state, load_checkpoint, save_checkpoint
+from jaxdenoise.training.graft import initial_params
 from jaxdenoise.training.config import TrainConfig, config_from_dict, config_to_dict
 from jaxdenoise.training.examples import ExamplePool, ExampleSource, TrainingMesh, validation_examples
 from jaxdenoise.training.losses import example_chamfer, example_error, loss_unit, make_optimizer, step_arguments, train_step_for

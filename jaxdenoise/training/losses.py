@@ -21,6 +21,7 @@ import optax
 
 from jaxdenoise import chamfer, implicit_update, unet
 from jaxdenoise import frame as frames
+from jaxdenoise.training import graft
 from jaxdenoise.training.config import TrainConfig
 from jaxdenoise.training.examples import Example, Unregistered
 
@@ -90,7 +91,9 @@ def _chamfer_options(config: TrainConfig) -> dict:
 
 def make_optimizer(config: TrainConfig) -> optax.GradientTransformation:
     """Adam at ``config.learning_rate``, constant or decayed (``config.schedule``); the step count
-    of the schedule lives in the optimiser state, so a resumed run continues it exactly."""
+    of the schedule lives in the optimiser state, so a resumed run continues it exactly. With
+    ``config.new_weights_rate``, Adam's updates of the weights ``init_from`` did not supply are
+    that many times larger."""
     return _optimizer_of_key(_schedule_key(config))
 
 
@@ -105,18 +108,32 @@ def train_step_for(config: TrainConfig) -> Callable:
 
 def _schedule_key(config: TrainConfig) -> tuple:
     updates = max(1, config.steps // config.accumulate)
+    graft_key = None if config.new_weights_rate == 1.0 else (config.init_from, config.new_weights_rate, config.network)
     return (config.learning_rate, config.schedule, updates if config.schedule != "constant" else None,
-            config.final_learning_rate_fraction, config.accumulate)
+            config.final_learning_rate_fraction, config.accumulate, graft_key)
 
 
 def _optimizer_of_key(key: tuple) -> optax.GradientTransformation:
-    learning_rate, schedule, updates, fraction, accumulate = key
+    learning_rate, schedule, updates, fraction, accumulate, graft_key = key
     if schedule == "constant":
         adam = optax.adam(learning_rate)
     else:
         adam = optax.adam(optax.cosine_decay_schedule(learning_rate, updates, alpha=fraction))
+    if graft_key is not None:
+        init_from, rate, network = graft_key
+        adam = optax.chain(adam, scale_new_weights(graft.supplied_mask(init_from, network), rate))
     # MultiSteps averages the gradients of `accumulate` calls and applies one update on the last.
     return adam if accumulate == 1 else optax.MultiSteps(adam, every_k_schedule=accumulate)
+
+
+def scale_new_weights(supplied: dict, rate: float) -> optax.GradientTransformation:
+    """Multiplies each update by ``rate`` where ``supplied`` is 0 (a new weight), by 1 elsewhere."""
+    factors = jax.tree_util.tree_map(lambda m: jnp.asarray(m + rate * (1.0 - m), jnp.float32), supplied)
+
+    def update(updates, state, params=None):
+        return jax.tree_util.tree_map(lambda u, f: u * f, updates, factors), state
+
+    return optax.GradientTransformation(lambda params: optax.EmptyState(), update)
 
 
 @functools.lru_cache(maxsize=8)
