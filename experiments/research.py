@@ -152,6 +152,13 @@ ARMS = (
         "told when the input is clean", network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend",
                                                   "noise_channel": True, "in_features": 7},
         train={"clean_fraction": 1 / 6}),
+    # The long run the protocol promotes the winner to: longer than a session, so its checkpoint is
+    # committed as it goes and a later session resumes it exactly.
+    Arm("blend_only_clean_noise_20k", "blend_only_clean_noise for 20,000 steps, the rate cosine-decayed from 1e-3 "
+        "to 1e-5 (the bundled lineage's schedule), validated every 1,000 steps",
+        network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
+                 "in_features": 7},
+        train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
