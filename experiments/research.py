@@ -15,7 +15,8 @@ steps too, scored on the clean originals of the CAD training meshes
 mean over the second half of the run.
 
 Per arm, ``experiments/checkpoints/research/ARM/`` holds ``checkpoint.msgpack`` (the whole run
-state, resumed by a rerun; not committed), ``model.msgpack``, ``history.json`` and ``run.json``
+state, resumed by a rerun; committed only for a run longer than a session, which the next
+session resumes), ``model.msgpack``, ``history.json`` and ``run.json``
 (wall time per session, the crease error by step); the arm's rows replace its earlier ones in
 ``benchmarks/results/research.json``.
 """
