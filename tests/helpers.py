@@ -141,3 +141,12 @@ def leaves_equal(a, b) -> bool:
 # unet.apply jitted once for every test module: an eager run of the network compiles each of its
 # operations apart, which is far slower than compiling it whole.
 apply_jit = jax.jit(unet.apply, static_argnames="config")
+
+
+def noisy_sphere_example(seed: int = 0):
+    """A training example of a 320-face icosphere with Gaussian noise of 0.02 on every coordinate."""
+    from jaxdenoise.training.examples import make_example
+
+    sphere = trimesh.creation.icosphere(2)
+    noisy = np.asarray(sphere.vertices) + 0.02 * np.random.default_rng(seed).normal(size=sphere.vertices.shape)
+    return make_example(noisy, np.asarray(sphere.vertices), np.asarray(sphere.faces))

@@ -4,20 +4,16 @@ checkpoint says of its run (a new run started from saved parameters: test_traini
 import jax
 import numpy as np
 import pytest
-import trimesh
 
 from jaxdenoise import weights
 from jaxdenoise.training import checkpoint
 from jaxdenoise.training.config import config_to_dict
-from jaxdenoise.training.examples import make_example
-from tests.helpers import TINY, leaves_equal, tiny_train_config
+from tests.helpers import TINY, noisy_sphere_example, leaves_equal, tiny_train_config
 
 
 @pytest.fixture(scope="module")
 def example():
-    sphere = trimesh.creation.icosphere(2)  # 320 faces
-    noisy = np.asarray(sphere.vertices) + 0.02 * np.random.default_rng(0).normal(size=sphere.vertices.shape)
-    return make_example(noisy, np.asarray(sphere.vertices), np.asarray(sphere.faces))
+    return noisy_sphere_example()
 
 
 def test_a_checkpoint_restores_params_optimiser_step_generator_and_history_exactly(tmp_path):

@@ -10,14 +10,12 @@ import trimesh
 from jaxdenoise import unet, weights
 from jaxdenoise.training import checkpoint, graft, losses
 from jaxdenoise.training.examples import make_example
-from tests.helpers import TINY, apply_jit, leaves_equal, tiny_train_config
+from tests.helpers import TINY, noisy_sphere_example, apply_jit, leaves_equal, tiny_train_config
 
 
 @pytest.fixture(scope="module")
 def example():
-    sphere = trimesh.creation.icosphere(2)  # 320 faces
-    noisy = np.asarray(sphere.vertices) + 0.02 * np.random.default_rng(0).normal(size=sphere.vertices.shape)
-    return make_example(noisy, np.asarray(sphere.vertices), np.asarray(sphere.faces))
+    return noisy_sphere_example()
 
 
 
