@@ -70,12 +70,10 @@ def main(argv=None) -> int:
               flush=True)
     by = defaultdict(list)
     for r in rows:
-        by[(r["metric"], r["input"].split()[-1] if r["input"].startswith("real") else r["input"],
-            r["input"].startswith("real"))].append(r["value"])
-    for (metric, level, real), values in sorted(by.items()):
+        by[r["metric"], r["input"]].append(r["value"])
+    for (metric, name), values in by.items():
         rows.append({"metric": metric, "value": float(np.mean(values)), "unit": "n2 noise", "mesh": "mean",
-                     "input": f"real {level}" if real else level, "meshes": len(values),
-                     "min": float(np.min(values)), "max": float(np.max(values))})
+                     "input": name, "meshes": len(values), "min": float(np.min(values)), "max": float(np.max(values))})
     rows.append({"metric": "noise_channel_patch_minus_whole_abs_max", "value": float(max(gaps)), "unit": "n2 noise",
                  "mesh": "all", "inputs": len(gaps)})
     print(f"largest |patch - whole|: {max(gaps):.3f}")

@@ -45,25 +45,21 @@ def score(params, network, meshes, train: training.TrainConfig, first_stage: str
             for e in examples.validation_examples(meshes, train)]
 
 
-# As the research arms (experiments.research.CREASE_DEGREES): faces whose clean normal is over this
-# many degrees from a facet-graph neighbour's are next to a crease.
-CREASE_DEGREES = 30.0
-
-
 def crease_rows(params, network, meshes) -> list[dict]:
-    """The crease error of :func:`experiments.evaluation.crease_errors` on the clean ``meshes``:
-    per mesh ``near`` and ``away``, then each part's mean over the meshes that have one."""
-    rows, parts = [], defaultdict(list)
-    for name, errors in evaluation.crease_errors(params, network, meshes, CREASE_DEGREES).items():
+    """The crease error of :func:`experiments.evaluation.crease_errors` on the clean ``meshes``, as
+    the research arms score it: per mesh ``near`` and ``away``, then each part's mean over the
+    meshes that have one."""
+    creases = evaluation.crease_errors(params, network, meshes, evaluation.CREASE_DEGREES)
+    rows = []
+    for name, errors in creases.items():
         for part in ("near", "away"):
             value = errors[part]
             rows.append({"metric": f"clean_cad_{part}_creases_deg", "unit": "deg", "mesh": name, "faces": errors["faces"],
                          "crease_faces": errors["crease_faces"], "value": None if np.isnan(value) else value})
-            if not np.isnan(value):
-                parts[part].append(value)
-    for part, values in parts.items():
-        rows.append({"metric": f"clean_cad_{part}_creases_deg", "unit": "deg", "mesh": "mean", "meshes": len(values),
-                     "value": float(np.mean(values))})
+    for part in ("near", "away"):
+        if values := evaluation.crease_part_values(creases, part):
+            rows.append({"metric": f"clean_cad_{part}_creases_deg", "unit": "deg", "mesh": "mean",
+                         "meshes": len(values), "value": float(np.mean(values))})
     return rows
 
 

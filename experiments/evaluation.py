@@ -10,6 +10,8 @@ per category and per level.
 
 from __future__ import annotations
 
+import math
+
 import json
 import re
 import time
@@ -167,8 +169,13 @@ def evaluate_bundled(cases: Sequence[TestCase], params, network: unet.UNetConfig
     return rows
 
 
+# Faces whose clean normal is over this many degrees from a facet-graph neighbour's are next to a
+# crease, for the crease error of the research arms and of the selection set.
+CREASE_DEGREES = 30.0
+
+
 def crease_errors(params, network: unet.UNetConfig, meshes: Sequence[TrainingMesh],
-                  crease_degrees: float = 30.0, first_stage=None) -> dict[str, dict]:
+                  crease_degrees: float = CREASE_DEGREES, first_stage=None) -> dict[str, dict]:
     """What a network does to clean meshes at their creases: ``{mesh name: {"near", "away",
     "faces", "crease_faces"}}``, the mean angle in degrees between the raw normals predicted from
     the clean mesh itself and its own normals, over the faces next to a crease (a facet-graph
@@ -189,6 +196,12 @@ def crease_errors(params, network: unet.UNetConfig, meshes: Sequence[TrainingMes
         out[m.name] = {"near": part(near & defined), "away": part(~near & defined), "faces": m.n_faces,
                        "crease_faces": int((near & defined).sum())}
     return out
+
+
+def crease_part_values(creases: dict, key: str) -> list[float]:
+    """The meshes' errors in part ``key`` (``"near"`` or ``"away"``) of :func:`crease_errors`; a
+    mesh with no face next to a crease (NaN there) has no say in that part."""
+    return [e[key] for e in creases.values() if not math.isnan(e[key])]
 
 
 def methods_of(rows: Sequence[dict]) -> list[str]:

@@ -50,9 +50,6 @@ VALIDATE_EVERY = 250
 # the example it builds, takes about 0.3 s when the machine is quiet.
 PATCH_FACES = 5_000
 SAMPLED_FACES = 2_000
-# Faces whose clean normal is over this many degrees from a facet-graph neighbour's are next to a
-# crease for the crease error.
-CREASE_DEGREES = 30.0
 RESULTS_NAME = "research"
 # The cascade's first stage (arm 4): the reference arm's model, committed; relative to the
 # checkout, where the command runs.
@@ -238,7 +235,7 @@ def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int) 
         rows.append({"metric": "clean_cad_away_from_creases_deg", "value": errors["away"], "unit": "deg",
                      "mesh": name, "faces": errors["faces"], **common})
     for key, metric in (("near", "crease_error_clean_cad_deg"), ("away", "clean_cad_away_from_creases_deg")):
-        values = _part_values(creases, key)
+        values = evaluation.crease_part_values(creases, key)
         if values:
             rows.append({"metric": metric, "value": sum(values) / len(values), "unit": "deg", "mesh": "mean",
                          "meshes": len(values), **common})
@@ -246,15 +243,9 @@ def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int) 
     return rows
 
 
-def _part_values(creases: dict, key: str) -> list[float]:
-    """The meshes' errors in part ``key`` (``"near"`` or ``"away"``) of :func:`evaluation.crease_errors`;
-    a mesh with no face next to a crease (NaN there) has no say in that part."""
-    return [e[key] for e in creases.values() if not math.isnan(e[key])]
-
-
 def _crease_means(creases: dict) -> dict:
     """``{"near", "away"}``: the means over the meshes of each part (None where no mesh has one)."""
-    return {key: (sum(v) / len(v) if (v := _part_values(creases, key)) else None) for key in ("near", "away")}
+    return {key: (sum(v) / len(v) if (v := evaluation.crease_part_values(creases, key)) else None) for key in ("near", "away")}
 
 
 def crease_step_rows(arm: Arm, by_step: dict, steps: int) -> list[dict]:
@@ -372,7 +363,8 @@ def run_arm(arm: Arm, base: ExperimentConfig, root: Path, stream=None) -> list[d
     def score_creases(step: int, params) -> None:
         nonlocal scoring_seconds
         start = time.perf_counter()
-        scored[step] = evaluation.crease_errors(params, config.train.network, cad, CREASE_DEGREES, first_stage=first)
+        scored[step] = evaluation.crease_errors(params, config.train.network, cad, evaluation.CREASE_DEGREES,
+                                               first_stage=first)
         by_step[str(step)] = _crease_means(scored[step])
         scoring_seconds += time.perf_counter() - start
 
