@@ -157,6 +157,13 @@ ARMS = (
         network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
                  "in_features": 7},
         train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
+    # At 20k steps that run matched the bundled model at n1-n2 but not at n3, most on cad (7.40
+    # against 5.56): a head that can only blend may lack a basis smooth enough for strong noise.
+    Arm("blend_only_clean_noise_reach8", "blend_only_clean_noise with 1-8-pass neighbourhood means among the "
+        "head's bases (filter_blend=8) instead of 1-4", network={"filter_blend": 8, "blend_bilateral": 5,
+                                                              "head_output": "blend", "noise_channel": True,
+                                                              "in_features": 7},
+        train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
