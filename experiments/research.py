@@ -164,6 +164,16 @@ ARMS = (
                                                               "head_output": "blend", "noise_channel": True,
                                                               "in_features": 7},
         train={"clean_fraction": 1 / 6}),
+    # The bundled lineage gained in every restarted stage after its first 20,000 steps; the long
+    # run's loss at n3 is next to creases (cad 11.45 against 7.85, fresh n3 noise on the whole
+    # mesh), where its own bases hold a better normal (5 bilateral passes: 5.64 on all faces).
+    Arm("blend_only_clean_noise_20k_stage2", "blend_only_clean_noise_20k's parameters trained 10,000 steps more "
+        "on new examples, the rate restarted at 3e-4 and cosine-decayed to 3e-6 (the lineage's stage 2)",
+        network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
+                 "in_features": 7},
+        train={"clean_fraction": 1 / 6, "steps": 10_000, "schedule": "cosine", "learning_rate": 3e-4,
+               "validation_every": 1_000, "example_seed": 1,
+               "init_from": "experiments/checkpoints/research/blend_only_clean_noise_20k/model.msgpack"}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
@@ -195,10 +205,11 @@ def arm_config(arm: Arm, base: ExperimentConfig) -> ExperimentConfig:
         raise ValueError(f"arm {arm.name}: unknown or misplaced training fields {', '.join(unknown)}")
     network = base.train.network.replace(**arm.network)
     train = dict(arm.train)
-    if train.get("cascade_from") and not os.path.isabs(train["cascade_from"]):
-        # A file of this checkout, named from the working folder (the plain relative path when the
-        # command runs at the checkout's root, as the queue does, so a resumed run names it alike).
-        train["cascade_from"] = os.path.relpath(REPO / train["cascade_from"])
+    for key in ("cascade_from", "init_from"):
+        if train.get(key) and not os.path.isabs(train[key]):
+            # A file of this checkout, named from the working folder (the plain relative path when the
+            # command runs at the checkout's root, as the queue does, so a resumed run names it alike).
+            train[key] = os.path.relpath(REPO / train[key])
     return base.replace_train(network=network, **train)
 
 
