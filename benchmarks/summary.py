@@ -535,6 +535,33 @@ def validation_levels_section() -> list[str]:
     return out
 
 
+def blend_bases_section() -> list[str]:
+    result = load("blend_bases")
+    if not result:
+        return []
+    rows = result["rows"]
+    models = list(dict.fromkeys(r["model"] for r in rows if r["metric"] == "model_all_deg"))
+    bases = list(dict.fromkeys(r["basis"] for r in rows if r["metric"] == "basis_all_deg"))
+    singles = [b for b in bases if not b.startswith("oracle")]
+    body = []
+    for mesh_name, level in dict.fromkeys((r["mesh"], r["level"]) for r in rows):
+        here = [r for r in rows if r["mesh"] == mesh_name and r["level"] == level]
+        best = min(singles, key=lambda b: value(here, metric="basis_all_deg", basis=b))
+        cells = [f"{value(here, metric=f'model_{part}_deg', model=m):.2f}" for m in models for part in ("all", "near")]
+        cells += [f"{best} {value(here, metric='basis_all_deg', basis=best):.2f} "
+                  f"({value(here, metric='basis_near_deg', basis=best):.2f})"]
+        cells += [f"{value(here, metric=f'basis_{part}_deg', basis=b):.2f}" for b in bases if b.startswith("oracle")
+                  for part in ("all", "near")]
+        body.append([mesh_name, level] + cells)
+    head = (["mesh", "level"] + [f"{m}, {part}" for m in models for part in ("all", "near creases")]
+            + ["best single basis, all (near)"]
+            + [f"{b}, {part}" for b in bases if b.startswith("oracle") for part in ("all", "near creases")])
+    return section("What a blending head could reach, on the held-back CAD meshes", "blend_bases", result,
+                   "Mean angle (degrees) of the raw normals against the clean ones, one fresh draw per level on the "
+                   "whole mesh, over all faces and over the faces next to a crease; the head's bases alone (the "
+                   "best of them here) and the per-face best of them (an oracle no head can beat).") + table(head, body)
+
+
 def scans_gt_section() -> list[str]:
     result = load("scans_gt")
     if not result:
@@ -576,7 +603,7 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             clean_input_section, lambda: clean_input_section("clean_input_stage_clean"),
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
-            validation_levels_section, noise_channel_section, scans_gt_section)
+            validation_levels_section, blend_bases_section, noise_channel_section, scans_gt_section)
 
 
 def render() -> str:
