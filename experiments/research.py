@@ -78,6 +78,14 @@ class Arm:
     continues: str | None = None
 
 
+# The long run's network and the stages that start from it.
+_BLEND_ONLY_NOISE = {"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
+                     "in_features": 7}
+_STAGE_FROM_20K = {"clean_fraction": 1 / 6, "steps": 2_000, "schedule": "cosine", "learning_rate": 3e-4,
+                   "validation_every": 500, "example_seed": 1,
+                   "init_from": "experiments/checkpoints/research/blend_only_clean_noise_20k/model.msgpack"}
+
+
 # Ordered by what each is expected to tell: the queue runs them in this order.
 ARMS = (
     Arm("reference", "nothing: the principal-axis network, He-initialised, trained from scratch"),
@@ -157,23 +165,16 @@ ARMS = (
         network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
                  "in_features": 7},
         train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
-    # At 20k steps that run matched the bundled model at n1-n2 but not at n3, most on cad (7.40
-    # against 5.56): a head that can only blend may lack a basis smooth enough for strong noise.
-    Arm("blend_only_clean_noise_reach8", "blend_only_clean_noise with 1-8-pass neighbourhood means among the "
-        "head's bases (filter_blend=8) instead of 1-4", network={"filter_blend": 8, "blend_bilateral": 5,
-                                                              "head_output": "blend", "noise_channel": True,
-                                                              "in_features": 7},
-        train={"clean_fraction": 1 / 6}),
-    # The bundled lineage gained in every restarted stage after its first 20,000 steps; the long
-    # run's loss at n3 is next to creases (cad 11.45 against 7.85, fresh n3 noise on the whole
-    # mesh), where its own bases hold a better normal (5 bilateral passes: 5.64 on all faces).
-    Arm("blend_only_clean_noise_20k_stage2", "blend_only_clean_noise_20k's parameters trained 10,000 steps more "
-        "on new examples, the rate restarted at 3e-4 and cosine-decayed to 3e-6 (the lineage's stage 2)",
-        network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
-                 "in_features": 7},
-        train={"clean_fraction": 1 / 6, "steps": 10_000, "schedule": "cosine", "learning_rate": 3e-4,
-               "validation_every": 1_000, "example_seed": 1,
-               "init_from": "experiments/checkpoints/research/blend_only_clean_noise_20k/model.msgpack"}),
+    # At 20k steps that run matches the bundled model at n1-n2, not at n3, where it is worse than
+    # its own best basis (blend_bases.json) and better when told a lower level than the input's:
+    # at the top of its training range the noise channel leads it astray. Two stages from it at
+    # equal steps: the lineage's restart alone, and with noise beyond n3 in the mix.
+    Arm("blend_only_clean_noise_20k_stage", "blend_only_clean_noise_20k's parameters trained 2,000 steps more on "
+        "new examples, the rate restarted at 3e-4 and cosine-decayed to 3e-6 (the lineage's next stage)",
+        network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K}),
+    Arm("blend_only_clean_noise_20k_stage_strong", "blend_only_clean_noise_20k_stage with training noise up to 0.6 "
+        "mean edge lengths (0.45 and 0.6 beside n1-n3), so n3 lies inside the noise channel's training range",
+        network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "train_strengths": (0.45, 0.6)}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
