@@ -10,7 +10,9 @@ per-face best basis, an oracle no head can beat) or the head fails to pick it. P
 fresh draw each, seed fixed, the whole mesh): each basis alone, with means up to 8 passes and
 bilateral passes up to 10; the oracle over the bases of ``filter_blend=4, blend_bilateral=5``
 (the research arms') and over all of them; then each model's raw normals
-(:func:`jaxdenoise.pipeline.predict_normals`). Every row is a mean angle in degrees against the
+(:func:`jaxdenoise.pipeline.predict_normals`), and for a model with the noise channel also told the
+input's estimated noise times each of ``--channel-scales`` (is what it does at a level wrong, or
+what it reads?). Every row is a mean angle in degrees against the
 clean normals over all faces, the faces next to a crease (a facet-graph neighbour's clean normal
 over 30 degrees away, as the research arms' crease error) and the others. Writes
 ``benchmarks/results/blend_bases.json``.
@@ -28,7 +30,7 @@ import trimesh
 from benchmarks.common import meshes_or_say_why, subset, write_results
 from benchmarks.quality_bars import model_and_about
 from experiments import evaluation
-from jaxdenoise import features, graph, mesh, metrics, noise, pipeline, unet
+from jaxdenoise import features, graph, mesh, metrics, noise, noise_level, pipeline, unet
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.facet_graph import facet_graph
 from jaxdenoise.training import examples
@@ -81,11 +83,19 @@ def main(argv=None) -> int:
     parser.add_argument("--models", nargs="+", default=list(DEFAULT_MODELS))
     parser.add_argument("--levels", default="n1,n2,n3,0.45", help="n1-n3 or a strength in mean edge lengths")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--channel-scales", default="0.5,0.8,1.25,1.6",
+                        help="factors on the noise estimate a noise-channel model is told, comma-separated")
     args = parser.parse_args(argv)
     try:
         levels = [level_of(text) for text in args.levels.split(",")]
     except ValueError as error:
         parser.error(f"--levels: {error}")
+    try:
+        scales = [float(text) for text in args.channel_scales.split(",")]
+    except ValueError:
+        scales = [float("nan")]
+    if not all(np.isfinite(x) and x >= 0 for x in scales):
+        parser.error(f"--channel-scales: factors of at least 0, comma-separated, got {args.channel_scales!r}")
     root = meshes_or_say_why()
     if root is None:
         return 0
@@ -110,17 +120,20 @@ def main(argv=None) -> int:
             for name, split in found.items():
                 rows += [{"metric": f"basis_{part}_deg", "basis": name, "value": value, **common}
                          for part, value in split.items()]
+            sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces)
             for path, (params, config, about) in models.items():
-                predicted = pipeline.predict_normals(prepared, params, config)
-                split = parts(metrics.angular_errors_of_normals(predicted, truth), near)
-                rows += [{"metric": f"model_{part}_deg", "model": path, "sha256": about["sha256"], "value": value,
-                          **common}
-                         for part, value in split.items()]
-                print(f"{m.name} {level} {path}: near {split['near']:.2f} away {split['away']:.2f}", flush=True)
+                for scale in [1.0] + (scales if config.noise_channel else []):
+                    predicted = pipeline.predict_normals(prepared, params, config, sigma=sigma * scale)
+                    split = parts(metrics.angular_errors_of_normals(predicted, truth), near)
+                    rows += [{"metric": f"model_{part}_deg", "model": path, "sha256": about["sha256"],
+                              "channel_scale": scale, "value": value, **common} for part, value in split.items()]
+                    print(f"{m.name} {level} {path} (noise told x{scale}): all {split['all']:.2f} "
+                          f"near {split['near']:.2f} away {split['away']:.2f}", flush=True)
             best = min(names_of_bases, key=lambda name: found[name]["all"])
             print(f"{m.name} {level}: best basis {best} {found[best]['all']:.2f} (near {found[best]['near']:.2f}), "
                   f"oracle {found['oracle of all bases']['all']:.2f}", flush=True)
-    print(f"wrote {write_results('blend_bases', rows, {'levels': [str(v) for v in levels], 'seed': args.seed})}")
+    extra = {'levels': [str(v) for v in levels], 'seed': args.seed, 'channel_scales': scales}
+    print(f"wrote {write_results('blend_bases', rows, extra)}")
     return 0
 
 

@@ -547,7 +547,8 @@ def blend_bases_section() -> list[str]:
     for mesh_name, level in dict.fromkeys((r["mesh"], r["level"]) for r in rows):
         here = [r for r in rows if r["mesh"] == mesh_name and r["level"] == level]
         best = min(singles, key=lambda b: value(here, metric="basis_all_deg", basis=b))
-        cells = [f"{value(here, metric=f'model_{part}_deg', model=m):.2f}" for m in models for part in ("all", "near")]
+        cells = [f"{value(here, metric=f'model_{part}_deg', model=m, channel_scale=1.0):.2f}" for m in models
+                 for part in ("all", "near")]
         cells += [f"{best} {value(here, metric='basis_all_deg', basis=best):.2f} "
                   f"({value(here, metric='basis_near_deg', basis=best):.2f})"]
         cells += [f"{value(here, metric=f'basis_{part}_deg', basis=b):.2f}" for b in bases if b.startswith("oracle")
@@ -556,10 +557,19 @@ def blend_bases_section() -> list[str]:
     head = (["mesh", "level"] + [f"{m}, {part}" for m in models for part in ("all", "near creases")]
             + ["best single basis, all (near)"]
             + [f"{b}, {part}" for b in bases if b.startswith("oracle") for part in ("all", "near creases")])
-    return section("What a blending head could reach, on the held-back CAD meshes", "blend_bases", result,
-                   "Mean angle (degrees) of the raw normals against the clean ones, one fresh draw per level on the "
-                   "whole mesh, over all faces and over the faces next to a crease; the head's bases alone (the "
-                   "best of them here) and the per-face best of them (an oracle no head can beat).") + table(head, body)
+    out = section("What a blending head could reach, on the held-back CAD meshes", "blend_bases", result,
+                  "Mean angle (degrees) of the raw normals against the clean ones, one fresh draw per level on the "
+                  "whole mesh, over all faces and over the faces next to a crease; the head's bases alone (the "
+                  "best of them here) and the per-face best of them (an oracle no head can beat).") + table(head, body)
+    told = [r for r in rows if r["metric"] == "model_all_deg" and r.get("channel_scale", 1.0) != 1.0]
+    scales = sorted(set(r["channel_scale"] for r in told) | ({1.0} if told else set()))
+    if told:
+        cases = list(dict.fromkeys((r["model"], r["mesh"], r["level"]) for r in told))
+        out += ["A noise-channel model told the input's estimated noise times a factor (all faces, degrees):", ""]
+        out += table(["model", "mesh", "level"] + [f"x{x:g}" for x in scales],
+                     [[m, mesh_name, level] + [f"{value(rows, metric='model_all_deg', model=m, mesh=mesh_name, level=level, channel_scale=x):.2f}"
+                                               for x in scales] for m, mesh_name, level in cases])
+    return out
 
 
 def scans_gt_section() -> list[str]:

@@ -58,3 +58,9 @@ def test_a_bad_level_is_refused_before_any_work(capsys):
     with pytest.raises(SystemExit) as stop:
         bench_blend_bases.main(["--levels", "n1,heavy"])
     assert stop.value.code == 2 and "--levels" in capsys.readouterr().err
+
+
+def test_negative_channel_scales_are_refused_before_any_work(capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_blend_bases.main(["--channel-scales", "0.8,-1"])
+    assert stop.value.code == 2 and "--channel-scales" in capsys.readouterr().err
