@@ -567,9 +567,10 @@ def blend_bases_section() -> list[str]:
     if told:
         cases = list(dict.fromkeys((r["model"], r["mesh"], r["level"]) for r in told))
         out += ["A noise-channel model told the input's estimated noise times a factor (all faces, degrees):", ""]
-        out += table(["model", "mesh", "level"] + [f"x{x:g}" for x in scales],
-                     [[m, mesh_name, level] + [f"{value(rows, metric='model_all_deg', model=m, mesh=mesh_name, level=level, channel_scale=x):.2f}"
-                                               for x in scales] for m, mesh_name, level in cases])
+        body = [[m, mesh_name, level]
+                + [f"{value(rows, metric='model_all_deg', model=m, mesh=mesh_name, level=level, channel_scale=x):.2f}"
+                   for x in scales] for m, mesh_name, level in cases]
+        out += table(["model", "mesh", "level"] + [f"x{x:g}" for x in scales], body)
     return out
 
 

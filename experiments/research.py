@@ -78,7 +78,8 @@ class Arm:
     continues: str | None = None
 
 
-# The long run's network and the stages that start from it.
+# The crease winner's network (blend_only_clean_noise, its long run and the stages from that),
+# and what those stages change in training.
 _BLEND_ONLY_NOISE = {"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
                      "in_features": 7}
 _STAGE_FROM_20K = {"clean_fraction": 1 / 6, "steps": 2_000, "schedule": "cosine", "learning_rate": 3e-4,
@@ -155,15 +156,11 @@ ARMS = (
         network={"filter_blend": 4, "blend_bilateral": 5, "noise_channel": True, "in_features": 7},
         train={"clean_fraction": 1 / 6}),
     Arm("blend_only_clean_noise", "blend_only_clean with the noise channel: a head that starts as the identity, "
-        "told when the input is clean", network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend",
-                                                  "noise_channel": True, "in_features": 7},
-        train={"clean_fraction": 1 / 6}),
+        "told when the input is clean", network=_BLEND_ONLY_NOISE, train={"clean_fraction": 1 / 6}),
     # The long run the protocol promotes the winner to: longer than a session, so its checkpoint is
     # committed as it goes and a later session resumes it exactly.
     Arm("blend_only_clean_noise_20k", "blend_only_clean_noise for 20,000 steps, the rate cosine-decayed from 1e-3 "
-        "to 1e-5 (the bundled lineage's schedule), validated every 1,000 steps",
-        network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
-                 "in_features": 7},
+        "to 1e-5 (the bundled lineage's schedule), validated every 1,000 steps", network=_BLEND_ONLY_NOISE,
         train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
     # At 20k steps that run matches the bundled model at n1-n2, not at n3, where it is worse than
     # its own best basis (blend_bases.json) and better when told a lower level than the input's:
@@ -171,7 +168,7 @@ ARMS = (
     # equal steps: the lineage's restart alone, and with noise beyond n3 in the mix.
     Arm("blend_only_clean_noise_20k_stage", "blend_only_clean_noise_20k's parameters trained 2,000 steps more on "
         "new examples, the rate restarted at 3e-4 and cosine-decayed to 3e-6 (the lineage's next stage)",
-        network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K}),
+        network=_BLEND_ONLY_NOISE, train=_STAGE_FROM_20K),
     Arm("blend_only_clean_noise_20k_stage_strong", "blend_only_clean_noise_20k_stage with training noise up to 0.6 "
         "mean edge lengths (0.45 and 0.6 beside n1-n3), so n3 lies inside the noise channel's training range",
         network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "train_strengths": (0.45, 0.6)}),
@@ -264,7 +261,8 @@ def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int) 
 
 def _crease_means(creases: dict) -> dict:
     """``{"near", "away"}``: the means over the meshes of each part (None where no mesh has one)."""
-    return {key: (sum(v) / len(v) if (v := evaluation.crease_part_values(creases, key)) else None) for key in ("near", "away")}
+    return {key: (sum(v) / len(v) if (v := evaluation.crease_part_values(creases, key)) else None)
+            for key in ("near", "away")}
 
 
 def crease_step_rows(arm: Arm, by_step: dict, steps: int) -> list[dict]:
