@@ -99,7 +99,12 @@ def main(argv=None) -> int:
     root = meshes_or_say_why()
     if root is None:
         return 0
-    names = subset(args.meshes, CNRDataset(root / "synthetic", "train").originals, "training mesh")
+    try:
+        names = subset(args.meshes, CNRDataset(root / "synthetic", "train").originals, "--meshes")
+    except ValueError as error:
+        parser.error(str(error))
+    if missing := [path for path in args.models if not Path(path).is_file()]:
+        parser.error(f"--models: no file at {', '.join(missing)}")
     models = {path: model_and_about(Path(path)) for path in args.models}
     names_of_bases = basis_names()
     arms_set = list(range(1 + ARMS_MEANS)) + list(range(1 + MEANS, 1 + MEANS + ARMS_BILATERAL))

@@ -6,6 +6,7 @@ import pytest
 import trimesh
 
 from benchmarks import bench_blend_bases
+from benchmarks.common import meshes_dir
 from jaxdenoise import mesh, noise
 
 
@@ -64,3 +65,13 @@ def test_negative_channel_scales_are_refused_before_any_work(capsys):
     with pytest.raises(SystemExit) as stop:
         bench_blend_bases.main(["--channel-scales", "0.8,-1"])
     assert stop.value.code == 2 and "--channel-scales" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("options, words", [(["--meshes", "cad,nosuch"], "no mesh named nosuch"),
+                                            (["--models", "no/such/model.msgpack"], "no file at no/such")])
+def test_an_unknown_mesh_or_a_missing_model_is_refused_before_any_work(options, words, capsys):
+    if meshes_dir() is None:
+        pytest.skip("the reference meshes are not here")
+    with pytest.raises(SystemExit) as stop:
+        bench_blend_bases.main(options)
+    assert stop.value.code == 2 and words in capsys.readouterr().err
