@@ -172,6 +172,15 @@ ARMS = (
     Arm("blend_only_clean_noise_20k_stage_strong", "blend_only_clean_noise_20k_stage with training noise up to 0.6 "
         "mean edge lengths (0.45 and 0.6 beside n1-n3), so n3 lies inside the noise channel's training range",
         network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "train_strengths": (0.45, 0.6)}),
+    # Neither stage closes n3: the channel's top was learnt last. From scratch, against
+    # blend_only_clean_noise at equal steps: strong noise in the mix from step 0, and a head that
+    # starts as the identity but keeps the free output the bundled model beats its bases with.
+    Arm("blend_only_clean_noise_strong", "blend_only_clean_noise with training noise up to 0.6 mean edge lengths "
+        "(0.45 and 0.6 beside n1-n3) from step 0, so n3 lies inside the noise channel's training range",
+        network=_BLEND_ONLY_NOISE, train={"clean_fraction": 1 / 6, "train_strengths": (0.45, 0.6)}),
+    Arm("blend_identity_clean_noise", "blend_only_clean_noise with the free output kept, started at zero "
+        "(UNetConfig.head_output='identity', beyond the paper): the identity at first, and free to add a normal",
+        network={**_BLEND_ONLY_NOISE, "head_output": "identity"}, train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 

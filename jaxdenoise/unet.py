@@ -34,7 +34,7 @@ COARSE_HEADS = ("direct", "residual")
 BIAS_INITS = ("random", "zero")
 EDGE_INPUTS = ("none", "bilateral")
 POSITIONS = ("features", "assignment")
-HEAD_OUTPUTS = ("free", "blend")
+HEAD_OUTPUTS = ("free", "blend", "identity")
 # The level each convolution runs on (conv_shapes' names).
 CONV_LEVELS = {"down0": 0, "down1": 1, "bottom0": 2, "bottom1": 2, "up1": 1, "fuse1": 1, "up0": 0, "fuse0": 0}
 
@@ -106,7 +106,9 @@ class UNetConfig:
         blend of its bases alone, with no free output of its own, and the blend starts at the noisy
         normal (weight one on it), so the network starts as the identity and can only weigh
         filtered normals, never make up one. A crease kept by the noisy normal or a bilateral
-        pass stays a blend weight away.
+        pass stays a blend weight away. ``"identity"`` (beyond the paper; needs ``filter_blend``):
+        the free head with the same start, its own output started at zero and the blend at the
+        noisy normal, so it starts as the identity and may still add a normal of its own.
     """
 
     m: int = 9
@@ -163,9 +165,9 @@ class UNetConfig:
                               ("head_output", HEAD_OUTPUTS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        if self.head_output == "blend" and not self.filter_blend:
-            raise ValueError("head_output='blend' makes the head's normal a blend of filtered normals, and "
-                             "filter_blend is off (0): set filter_blend >= 1 too")
+        if self.head_output != "free" and not self.filter_blend:
+            raise ValueError(f"head_output={self.head_output!r} starts the head's normal as a blend of filtered "
+                             f"normals, and filter_blend is off (0): set filter_blend >= 1 too")
         fst.check_options(self.assignment, self.layout)
 
     @property
@@ -280,9 +282,12 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     if config.filter_blend:  # zero: the head's normal is at first its own output alone
         params["head0"]["blend"] = {"w": jnp.zeros((config.head_width, config.blend_bases), jnp.float32),
                                     "b": jnp.zeros((config.blend_bases,), jnp.float32)}
-    if config.head_output == "blend":  # no free output; the blend starts at the noisy normal (basis 0)
-        del params["head0"]["out"]
+    if config.head_output != "free":  # the blend starts at the noisy normal (basis 0) ...
         params["head0"]["blend"]["b"] = params["head0"]["blend"]["b"].at[0].set(1.0)
+        if config.head_output == "blend":  # ... with no free output
+            del params["head0"]["out"]
+        else:  # ... and the free output at zero
+            params["head0"]["out"] = jax.tree_util.tree_map(jnp.zeros_like, params["head0"]["out"])
     return params
 
 

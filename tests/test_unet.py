@@ -230,6 +230,27 @@ def test_a_blend_only_head_starts_as_the_identity_and_learns_only_blend_weights(
     assert float(loss(stepped)) < float(loss(params))
 
 
+def test_an_identity_head_starts_as_the_identity_and_learns_its_own_output_too(sphere):
+    # head_output="identity": the free head kept, its output started at zero and the blend at the
+    # noisy normal. At the start every face gets its input normal back; the gradient reaches the
+    # free output as well as the blend weights, so it can add a normal no basis holds.
+    features, hierarchy, n_face = sphere
+    config = FULL.replace(head_output="identity")
+    params = unet.init_params(jax.random.key(2), config)
+    assert unet.n_params(config) == unet.n_params(FULL) == _count(config)
+    assert not np.any(np.asarray(params["head0"]["out"]["w"]))
+    normals = np.asarray(apply_jit(params, features, hierarchy, config))
+    np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
+    assert np.all(normals[n_face:] == 0.0)
+    target = jnp.asarray(unet.neighbourhood_means(features[:, :3], hierarchy.graphs[0], 1)[:, 1])
+    loss = lambda p: -jnp.sum(unet.apply(p, features, hierarchy, config)[:n_face] * target[:n_face])  # noqa: E731
+    grads = jax.grad(loss)(params)
+    assert float(jnp.abs(grads["head0"]["out"]["w"]).max()) > 0
+    assert float(jnp.abs(grads["head0"]["blend"]["w"]).max()) > 0
+    stepped = jax.tree_util.tree_map(lambda a, g: a - 0.1 * g, params, grads)
+    assert float(loss(stepped)) < float(loss(params))
+
+
 def _reference_means(normals, senders, receivers, n, passes):
     """The k-pass means by a dense adjacency matrix: n_k = normalise(A n_{k-1})."""
     adjacency = np.zeros((n, n))
@@ -358,7 +379,8 @@ def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_corr
     ({"noise_channel": True}, "in_features=6 does not match.*noise_channel=True.*noise \\(7\\).*in_features=7"),
     ({"noise_channel": True, "border_channel": True, "in_features": 7}, "border, noise \\(8\\).*in_features=8"),
     ({"noise_channel": 1, "in_features": 7}, "noise_channel must be True or False"),
-    ({"head_output": "blend"}, "head_output='blend'.*filter_blend is off"), ({"head_output": "mixed"}, "head_output must"),
+    ({"head_output": "blend"}, "head_output='blend'.*filter_blend is off"),
+    ({"head_output": "identity"}, "head_output='identity'.*filter_blend is off"), ({"head_output": "mixed"}, "head_output must"),
 ])
 def test_a_network_that_cannot_work_is_refused_by_value(changes, words):
     with pytest.raises(ValueError, match=words):
