@@ -181,6 +181,11 @@ ARMS = (
     Arm("blend_identity_clean_noise", "blend_only_clean_noise with the free output kept, started at zero "
         "(UNetConfig.head_output='identity', beyond the paper): the identity at first, and free to add a normal",
         network={**_BLEND_ONLY_NOISE, "head_output": "identity"}, train={"clean_fraction": 1 / 6}),
+    # Both lose at n3 as their parent did (validation_levels_research_heads.json). The bundled
+    # lineage, better at n3, trained on 20,000-face patches: does n3 want the context?
+    Arm("blend_only_clean_noise_20k_stage_big", "blend_only_clean_noise_20k_stage on 20,000-face patches (the "
+        "bundled lineage's), the same 2,000 loss faces: four times the context per step, not more loss faces",
+        network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "patch_faces": 20_000}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
