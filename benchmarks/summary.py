@@ -518,7 +518,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_research_20k", "The long run of the crease winner against the bundled model"),
                         ("validation_levels_research_stages", "Two stages from the long run, by level"),
                         ("validation_levels_research_heads", "Strong noise from step 0 and the identity-started "
-                                                             "free head, by level")):
+                                                             "free head, by level"),
+                        ("validation_levels_lineage", "The bundled model's first stages against the reference arm, "
+                                                      "by level")):
         result = load(name)
         if not result:
             continue
