@@ -186,6 +186,11 @@ ARMS = (
     Arm("blend_only_clean_noise_20k_stage_big", "blend_only_clean_noise_20k_stage on 20,000-face patches (the "
         "bundled lineage's), the same 2,000 loss faces: four times the context per step, not more loss faces",
         network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "patch_faces": 20_000}),
+    # The head picks worse than its own best basis at n3 (blend_bases.json) from U-Net features
+    # that barely see the noise: shown how far apart its bases are, can it pick by that?
+    Arm("blend_only_clean_noise_sees_bases", "blend_only_clean_noise with the head also given the distance "
+        "between every pair of its bases (UNetConfig.head_sees_bases, beyond the paper)",
+        network={**_BLEND_ONLY_NOISE, "head_sees_bases": True}, train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 

@@ -251,6 +251,41 @@ def test_an_identity_head_starts_as_the_identity_and_learns_its_own_output_too(s
     assert float(loss(stepped)) < float(loss(params))
 
 
+def test_basis_chords_are_every_pairs_distance_and_rotation_invariant():
+    rng = np.random.default_rng(3)
+    bases = rng.normal(size=(7, 5, 3))
+    chords = np.asarray(unet.basis_chords(jnp.asarray(bases)))
+    expected = [np.linalg.norm(bases[:, i] - bases[:, j], axis=1) for i in range(5) for j in range(i + 1, 5)]
+    np.testing.assert_allclose(chords, np.stack(expected, axis=1), rtol=1e-5)
+    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    np.testing.assert_allclose(np.asarray(unet.basis_chords(jnp.asarray(bases @ rotation.T))), chords, rtol=1e-4)
+    assert np.all(np.isfinite(np.asarray(jax.grad(lambda b: unet.basis_chords(b).sum())(jnp.zeros((2, 3, 3))))))
+
+
+def test_a_head_that_sees_its_bases_uses_their_distances(sphere):
+    # head_sees_bases: the level-0 head's input grows by one chord per pair of bases, the start is
+    # still the identity (the blend-only head), and the rows fed by the chords change the normals.
+    features, hierarchy, n_face = sphere
+    config = FULL.replace(head_output="blend", head_sees_bases=True)
+    pairs = config.blend_bases * (config.blend_bases - 1) // 2
+    assert unet.head_inputs(config)["head0"] == unet.head_inputs(FULL)["head0"] + pairs
+    assert unet.n_params(config) == _count(config)
+    params = unet.init_params(jax.random.key(4), config)
+    normals = np.asarray(apply_jit(params, features, hierarchy, config))
+    np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
+    blend = {"w": jnp.asarray(np.random.default_rng(5).normal(size=params["head0"]["blend"]["w"].shape) * 0.05,
+                              jnp.float32), "b": params["head0"]["blend"]["b"]}
+    params = {**params, "head0": {**params["head0"], "blend": blend}}
+    hidden = params["head0"]["hidden"]
+    without = {**hidden, "w": hidden["w"].at[-pairs:].set(0.0)}
+    before = np.asarray(apply_jit(params, features, hierarchy, config))
+    after = np.asarray(apply_jit({**params, "head0": {**params["head0"], "hidden": without}}, features, hierarchy,
+                                 config))
+    assert np.abs(before[:n_face] - after[:n_face]).max() > 1e-3
+    with pytest.raises(ValueError, match="head_sees_bases.*filter_blend is off"):
+        unet.UNetConfig(head_sees_bases=True)
+
+
 def _reference_means(normals, senders, receivers, n, passes):
     """The k-pass means by a dense adjacency matrix: n_k = normalise(A n_{k-1})."""
     adjacency = np.zeros((n, n))
