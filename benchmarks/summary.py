@@ -519,6 +519,8 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_research_stages", "Two stages from the long run, by level"),
                         ("validation_levels_research_heads", "Strong noise from step 0 and the identity-started "
                                                              "free head, by level"),
+                        ("validation_levels_research_big", "A stage from the long run on 20,000-face patches, "
+                                                           "by level"),
                         ("validation_levels_lineage", "The bundled model's first stages against the reference arm, "
                                                       "by level")):
         result = load(name)
