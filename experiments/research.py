@@ -191,6 +191,14 @@ ARMS = (
     Arm("blend_only_clean_noise_sees_bases", "blend_only_clean_noise with the head also given the distance "
         "between every pair of its bases (UNetConfig.head_sees_bases, beyond the paper)",
         network={**_BLEND_ONLY_NOISE, "head_sees_bases": True}, train={"clean_fraction": 1 / 6}),
+    # The long run's n3 moved 0.23 in 18,500 steps while its n1 and n2 moved 0.5 and 1.1; the
+    # lineage's plain network kept n3 two degrees above n1 all along (validation_levels_lineage).
+    # Its control at equal steps: the same long run of blend_clean, which has neither the noise
+    # channel nor the blend-only head (a later session resumes it from its committed checkpoint).
+    Arm("blend_clean_20k", "blend_clean for 20,000 steps on blend_only_clean_noise_20k's schedule (cosine from 1e-3 "
+        "to 1e-5, validated every 1,000 steps): the long run without the noise channel and the identity start",
+        network={"filter_blend": 4, "blend_bilateral": 5},
+        train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
