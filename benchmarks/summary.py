@@ -521,6 +521,7 @@ def validation_levels_section() -> list[str]:
                                                              "free head, by level"),
                         ("validation_levels_research_big", "A stage from the long run on 20,000-face patches, "
                                                            "by level"),
+                        ("validation_levels_research_sees_bases", "A head shown its bases' distances, by level"),
                         ("validation_levels_lineage", "The bundled model's first stages against the reference arm, "
                                                       "by level")):
         result = load(name)
