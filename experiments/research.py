@@ -173,24 +173,17 @@ ARMS = (
         "mean edge lengths (0.45 and 0.6 beside n1-n3), so n3 lies inside the noise channel's training range",
         network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "train_strengths": (0.45, 0.6)}),
     # Neither stage closes n3: the channel's top was learnt last. From scratch, against
-    # blend_only_clean_noise at equal steps: strong noise in the mix from step 0, and a head that
-    # starts as the identity but keeps the free output the bundled model beats its bases with.
+    # blend_only_clean_noise at equal steps: strong noise in the mix from step 0. (The arms
+    # blend_identity_clean_noise and blend_only_clean_noise_sees_bases, with the network options
+    # they tried, last lived at af8b503: FINDINGS, "Archived".)
     Arm("blend_only_clean_noise_strong", "blend_only_clean_noise with training noise up to 0.6 mean edge lengths "
         "(0.45 and 0.6 beside n1-n3) from step 0, so n3 lies inside the noise channel's training range",
         network=_BLEND_ONLY_NOISE, train={"clean_fraction": 1 / 6, "train_strengths": (0.45, 0.6)}),
-    Arm("blend_identity_clean_noise", "blend_only_clean_noise with the free output kept, started at zero "
-        "(UNetConfig.head_output='identity', beyond the paper): the identity at first, and free to add a normal",
-        network={**_BLEND_ONLY_NOISE, "head_output": "identity"}, train={"clean_fraction": 1 / 6}),
-    # Both lose at n3 as their parent did (validation_levels_research_heads.json). The bundled
+    # It loses at n3, and so does a free head started as the identity (validation_levels_research_heads.json). The bundled
     # lineage, better at n3, trained on 20,000-face patches: does n3 want the context?
     Arm("blend_only_clean_noise_20k_stage_big", "blend_only_clean_noise_20k_stage on 20,000-face patches (the "
         "bundled lineage's), the same 2,000 loss faces: four times the context per step, not more loss faces",
         network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "patch_faces": 20_000}),
-    # The head picks worse than its own best basis at n3 (blend_bases.json) from U-Net features
-    # that barely see the noise: shown how far apart its bases are, can it pick by that?
-    Arm("blend_only_clean_noise_sees_bases", "blend_only_clean_noise with the head also given the distance "
-        "between every pair of its bases (UNetConfig.head_sees_bases, beyond the paper)",
-        network={**_BLEND_ONLY_NOISE, "head_sees_bases": True}, train={"clean_fraction": 1 / 6}),
     # The long run's n3 moved 0.23 in 18,500 steps while its n1 and n2 moved 0.5 and 1.1; the
     # lineage's plain network kept n3 two degrees above n1 all along (validation_levels_lineage).
     # Its control at equal steps: the same long run of blend_clean, which has neither the noise

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from jaxdenoise import feast as fst
 from jaxdenoise import frame as frames
@@ -35,7 +34,7 @@ COARSE_HEADS = ("direct", "residual")
 BIAS_INITS = ("random", "zero")
 EDGE_INPUTS = ("none", "bilateral")
 POSITIONS = ("features", "assignment")
-HEAD_OUTPUTS = ("free", "blend", "identity")
+HEAD_OUTPUTS = ("free", "blend")
 # The level each convolution runs on (conv_shapes' names).
 CONV_LEVELS = {"down0": 0, "down1": 1, "bottom0": 2, "bottom1": 2, "up1": 1, "fuse1": 1, "up0": 0, "fuse0": 0}
 
@@ -44,7 +43,7 @@ CONV_LEVELS = {"down0": 0, "down1": 1, "bottom0": 2, "bottom1": 2, "up1": 1, "fu
 # the network computed what it computes now; the research that used other values is in
 # experiments/FINDINGS.md ("Archived").
 RETIRED_FIELDS = {"frame_rings": 1, "assignment_init_std": fst.WEIGHT_STD, "barycentre_features": True,
-                  "prefilter": "none"}
+                  "prefilter": "none", "head_sees_bases": False}
 
 
 @dataclass(frozen=True)
@@ -69,11 +68,6 @@ class UNetConfig:
         (:mod:`jaxdenoise.frame`), so the network is rotation-equivariant by construction.
       head_sees_normal: the level-0 head also gets each face's own input normal (not in the
         paper): a FeaSt layer only sees a face's normal mixed with its neighbours'.
-      head_sees_bases: the level-0 head also gets how far apart its blend's bases are (beyond
-        the paper; needs ``filter_blend``): the chord ``|b_i - b_j|`` of every pair of bases, a
-        rotation-invariant ``blend_bases * (blend_bases - 1) / 2`` numbers per face. Where the
-        means and the bilateral passes disagree there is a crease or strong noise, which the
-        U-Net's near-linear features tell apart badly; this lets the head choose on it.
       weight_init: ``"reference"`` (every weight ~ N(0, 0.05), the authors') or ``"he"``: each
         layer scaled to its width, so the signal keeps its size down the U-Net.
       coarse_heads: ``"direct"`` (the paper) or ``"residual"``: each coarse head corrects the
@@ -112,9 +106,7 @@ class UNetConfig:
         blend of its bases alone, with no free output of its own, and the blend starts at the noisy
         normal (weight one on it), so the network starts as the identity and can only weigh
         filtered normals, never make up one. A crease kept by the noisy normal or a bilateral
-        pass stays a blend weight away. ``"identity"`` (beyond the paper; needs ``filter_blend``):
-        the free head with the same start, its own output started at zero and the blend at the
-        noisy normal, so it starts as the identity and may still add a normal of its own.
+        pass stays a blend weight away.
     """
 
     m: int = 9
@@ -138,14 +130,13 @@ class UNetConfig:
     positions: str = "features"
     head_output: str = "free"
     noise_channel: bool = False
-    head_sees_bases: bool = False
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
             raise ValueError(f"widths needs {N_LEVELS} entries, got {self.widths}")
         if self.in_features < 6:
             raise ValueError(f"in_features must be at least 6 (normal and barycentre), got {self.in_features}")
-        for name in ("border_channel", "noise_channel", "head_sees_bases"):
+        for name in ("border_channel", "noise_channel"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         # Nothing builds other inputs, so any other width would fail deep in the first convolution.
@@ -172,11 +163,8 @@ class UNetConfig:
                               ("head_output", HEAD_OUTPUTS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
-        if self.head_output != "free" and not self.filter_blend:
-            raise ValueError(f"head_output={self.head_output!r} starts the head's normal as a blend of filtered "
-                             f"normals, and filter_blend is off (0): set filter_blend >= 1 too")
-        if self.head_sees_bases and not self.filter_blend:
-            raise ValueError("head_sees_bases gives the head the distances between its blend's bases, and "
+        if self.head_output == "blend" and not self.filter_blend:
+            raise ValueError("head_output='blend' makes the head's normal a blend of filtered normals, and "
                              "filter_blend is off (0): set filter_blend >= 1 too")
         fst.check_options(self.assignment, self.layout)
 
@@ -227,23 +215,10 @@ def conv_shapes(config: UNetConfig) -> dict[str, tuple[int, int]]:
     }
 
 
-def n_basis_pairs(config: UNetConfig) -> int:
-    """How many distances between bases ``head_sees_bases`` gives the head."""
-    return config.blend_bases * (config.blend_bases - 1) // 2
-
-
-def basis_chords(bases: jnp.ndarray) -> jnp.ndarray:
-    """``[n, P, 3] -> [n, P (P - 1) / 2]``: ``|b_i - b_j|`` for every pair ``i < j`` of each row's
-    bases (about 0 on padding rows, whose bases are zero)."""
-    i, j = np.triu_indices(bases.shape[1], k=1)
-    squared = jnp.sum((bases[:, i] - bases[:, j]) ** 2, axis=-1)
-    return jnp.sqrt(jnp.maximum(squared, 1e-12))  # a finite gradient where two bases agree
-
-
 def head_inputs(config: UNetConfig) -> dict[str, int]:
     """``head name -> input width``: the level-0 head, plus levels 1 and 2 when multi-scale."""
     w0, w1, w2 = config.widths
-    heads = {"head0": w0 + (3 if config.head_sees_normal else 0) + (n_basis_pairs(config) if config.head_sees_bases else 0)}
+    heads = {"head0": w0 + (3 if config.head_sees_normal else 0)}
     if config.multi_scale:
         heads.update({"head1": w1, "head2": w2})
     return heads
@@ -305,12 +280,9 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     if config.filter_blend:  # zero: the head's normal is at first its own output alone
         params["head0"]["blend"] = {"w": jnp.zeros((config.head_width, config.blend_bases), jnp.float32),
                                     "b": jnp.zeros((config.blend_bases,), jnp.float32)}
-    if config.head_output != "free":  # the blend starts at the noisy normal (basis 0) ...
+    if config.head_output == "blend":  # no free output; the blend starts at the noisy normal (basis 0)
+        del params["head0"]["out"]
         params["head0"]["blend"]["b"] = params["head0"]["blend"]["b"].at[0].set(1.0)
-        if config.head_output == "blend":  # ... with no free output
-            del params["head0"]["out"]
-        else:  # ... and the free output at zero
-            params["head0"]["out"] = jax.tree_util.tree_map(jnp.zeros_like, params["head0"]["out"])
     return params
 
 
@@ -538,8 +510,6 @@ def apply(
 
     if config.head_sees_normal:  # appended last, so a head trained without it is the first rows
         x0 = jnp.concatenate([x0, features[:, :3]], axis=-1)
-    if config.head_sees_bases:  # after the normal, for the same reason
-        x0 = jnp.concatenate([x0, basis_chords(bases)], axis=-1)
     if rows is None:
         normals0 = jnp.where(g0.node_mask[:, None], _head(params["head0"], x0, slope, bases), 0.0)
     else:

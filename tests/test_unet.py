@@ -230,62 +230,6 @@ def test_a_blend_only_head_starts_as_the_identity_and_learns_only_blend_weights(
     assert float(loss(stepped)) < float(loss(params))
 
 
-def test_an_identity_head_starts_as_the_identity_and_learns_its_own_output_too(sphere):
-    # head_output="identity": the free head kept, its output started at zero and the blend at the
-    # noisy normal. At the start every face gets its input normal back; the gradient reaches the
-    # free output as well as the blend weights, so it can add a normal no basis holds.
-    features, hierarchy, n_face = sphere
-    config = FULL.replace(head_output="identity")
-    params = unet.init_params(jax.random.key(2), config)
-    assert unet.n_params(config) == unet.n_params(FULL) == _count(config)
-    assert not np.any(np.asarray(params["head0"]["out"]["w"]))
-    normals = np.asarray(apply_jit(params, features, hierarchy, config))
-    np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
-    assert np.all(normals[n_face:] == 0.0)
-    target = jnp.asarray(unet.neighbourhood_means(features[:, :3], hierarchy.graphs[0], 1)[:, 1])
-    loss = lambda p: -jnp.sum(unet.apply(p, features, hierarchy, config)[:n_face] * target[:n_face])  # noqa: E731
-    grads = jax.grad(loss)(params)
-    assert float(jnp.abs(grads["head0"]["out"]["w"]).max()) > 0
-    assert float(jnp.abs(grads["head0"]["blend"]["w"]).max()) > 0
-    stepped = jax.tree_util.tree_map(lambda a, g: a - 0.1 * g, params, grads)
-    assert float(loss(stepped)) < float(loss(params))
-
-
-def test_basis_chords_are_every_pairs_distance_and_rotation_invariant():
-    rng = np.random.default_rng(3)
-    bases = rng.normal(size=(7, 5, 3))
-    chords = np.asarray(unet.basis_chords(jnp.asarray(bases)))
-    expected = [np.linalg.norm(bases[:, i] - bases[:, j], axis=1) for i in range(5) for j in range(i + 1, 5)]
-    np.testing.assert_allclose(chords, np.stack(expected, axis=1), rtol=1e-5)
-    rotation = np.linalg.qr(rng.normal(size=(3, 3)))[0]
-    np.testing.assert_allclose(np.asarray(unet.basis_chords(jnp.asarray(bases @ rotation.T))), chords, rtol=1e-4)
-    assert np.all(np.isfinite(np.asarray(jax.grad(lambda b: unet.basis_chords(b).sum())(jnp.zeros((2, 3, 3))))))
-
-
-def test_a_head_that_sees_its_bases_uses_their_distances(sphere):
-    # head_sees_bases: the level-0 head's input grows by one chord per pair of bases, the start is
-    # still the identity (the blend-only head), and the rows fed by the chords change the normals.
-    features, hierarchy, n_face = sphere
-    config = FULL.replace(head_output="blend", head_sees_bases=True)
-    pairs = config.blend_bases * (config.blend_bases - 1) // 2
-    assert unet.head_inputs(config)["head0"] == unet.head_inputs(FULL)["head0"] + pairs
-    assert unet.n_params(config) == _count(config)
-    params = unet.init_params(jax.random.key(4), config)
-    normals = np.asarray(apply_jit(params, features, hierarchy, config))
-    np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
-    blend = {"w": jnp.asarray(np.random.default_rng(5).normal(size=params["head0"]["blend"]["w"].shape) * 0.05,
-                              jnp.float32), "b": params["head0"]["blend"]["b"]}
-    params = {**params, "head0": {**params["head0"], "blend": blend}}
-    hidden = params["head0"]["hidden"]
-    without = {**hidden, "w": hidden["w"].at[-pairs:].set(0.0)}
-    before = np.asarray(apply_jit(params, features, hierarchy, config))
-    after = np.asarray(apply_jit({**params, "head0": {**params["head0"], "hidden": without}}, features, hierarchy,
-                                 config))
-    assert np.abs(before[:n_face] - after[:n_face]).max() > 1e-3
-    with pytest.raises(ValueError, match="head_sees_bases.*filter_blend is off"):
-        unet.UNetConfig(head_sees_bases=True)
-
-
 def _reference_means(normals, senders, receivers, n, passes):
     """The k-pass means by a dense adjacency matrix: n_k = normalise(A n_{k-1})."""
     adjacency = np.zeros((n, n))
@@ -414,8 +358,7 @@ def test_residual_coarse_heads_start_at_the_pooled_fine_normals_and_learn_a_corr
     ({"noise_channel": True}, "in_features=6 does not match.*noise_channel=True.*noise \\(7\\).*in_features=7"),
     ({"noise_channel": True, "border_channel": True, "in_features": 7}, "border, noise \\(8\\).*in_features=8"),
     ({"noise_channel": 1, "in_features": 7}, "noise_channel must be True or False"),
-    ({"head_output": "blend"}, "head_output='blend'.*filter_blend is off"),
-    ({"head_output": "identity"}, "head_output='identity'.*filter_blend is off"), ({"head_output": "mixed"}, "head_output must"),
+    ({"head_output": "blend"}, "head_output='blend'.*filter_blend is off"), ({"head_output": "mixed"}, "head_output must"),
 ])
 def test_a_network_that_cannot_work_is_refused_by_value(changes, words):
     with pytest.raises(ValueError, match=words):
@@ -435,7 +378,7 @@ def test_the_config_round_trips_and_reads_retired_fields_at_their_neutral_values
     assert saved["widths"] == [8, 16, 16] and unet.UNetConfig.from_dict(saved) == FULL
     assert unet.UNetConfig.from_dict({**saved, **unet.RETIRED_FIELDS}) == FULL
     for name, value in (("frame_rings", 2), ("assignment_init_std", 1.0), ("barycentre_features", False),
-                        ("prefilter", "bilateral")):
+                        ("prefilter", "bilateral"), ("head_sees_bases", True)):
         with pytest.raises(ValueError, match=f"old.msgpack uses the retired network option {name}"):
             unet.UNetConfig.from_dict({**saved, name: value}, "old.msgpack")
     with pytest.raises(ValueError, match="old.msgpack has unknown network options: depth, taps"):
