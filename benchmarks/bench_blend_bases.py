@@ -66,7 +66,7 @@ def parts(errors: np.ndarray, near: np.ndarray) -> dict[str, float]:
 
 def level_of(text: str) -> str | float:
     """``"n1"``-``"n3"``, or a noise strength in mean edge lengths."""
-    if text in ("n1", "n2", "n3"):
+    if text in noise.LEVELS:
         return text
     try:
         strength = float(text)

@@ -78,10 +78,11 @@ class Arm:
     continues: str | None = None
 
 
-# The crease winner's network (blend_only_clean_noise, its long run and the stages from that),
-# and what those stages change in training.
-_BLEND_ONLY_NOISE = {"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend", "noise_channel": True,
-                     "in_features": 7}
+# The bundled network's head blend (1-4-pass means, 1-5 bilateral passes); the crease winner's
+# network (blend_only_clean_noise, its long run and the stages from that), and what those stages
+# change in training.
+_BLEND = {"filter_blend": 4, "blend_bilateral": 5}
+_BLEND_ONLY_NOISE = {**_BLEND, "head_output": "blend", "noise_channel": True, "in_features": 7}
 _STAGE_FROM_20K = {"clean_fraction": 1 / 6, "steps": 2_000, "schedule": "cosine", "learning_rate": 3e-4,
                    "validation_every": 500, "example_seed": 1,
                    "init_from": "experiments/checkpoints/research/blend_only_clean_noise_20k/model.msgpack"}
@@ -119,17 +120,17 @@ ARMS = (
     # whose head blends the noisy normal with filtered ones, reaches 5.6-7.3: does the blend do it?
     Arm("blend", "the bundled model's head blend from step 0: a learned per-face blend of the noisy normal, its "
         "1-4-pass means and 1-5 bilateral passes (UNetConfig.filter_blend=4, blend_bilateral=5, beyond the paper)",
-        network={"filter_blend": 4, "blend_bilateral": 5}),
+        network=_BLEND),
     Arm("blend_clean", "blend and clean_mix together: with the noisy normal among the blend's bases, clean "
-        "examples can teach the head to keep it", network={"filter_blend": 4, "blend_bilateral": 5},
+        "examples can teach the head to keep it", network=_BLEND,
         train={"clean_fraction": 1 / 6}),
     # blend_clean still blurs clean creases by 8 degrees: is it the head's free output that does?
     Arm("blend_only_clean", "blend_clean with a head that outputs the blend alone, started at the noisy normal "
         "(UNetConfig.head_output='blend', beyond the paper): it can only weigh filtered normals",
-        network={"filter_blend": 4, "blend_bilateral": 5, "head_output": "blend"}, train={"clean_fraction": 1 / 6}),
+        network={**_BLEND, "head_output": "blend"}, train={"clean_fraction": 1 / 6}),
     # At the constant rate one checkpoint's crease error swings by degrees: does a decaying rate settle it?
     Arm("blend_clean_cosine", "blend_clean with the rate cosine-decayed from 1e-3 to 1e-5 over the run (the bundled "
-        "lineage's schedule) against constant", network={"filter_blend": 4, "blend_bilateral": 5},
+        "lineage's schedule) against constant", network=_BLEND,
         train={"clean_fraction": 1 / 6, "schedule": "cosine"}),
     Arm("crease_faces", "four fifths of the loss faces next to creases (sharp_fraction=0.8) against a half",
         train={"sharp_fraction": 0.8}),
@@ -138,22 +139,21 @@ ARMS = (
         train={"coarse_fraction": 0.25, "coarse_ratio": 0.25}),
     # The longer run the protocol promotes a winner to.
     Arm("blend_clean_3000", "blend_clean run on to 3,000 steps (continuing its 1,500-step run)",
-        network={"filter_blend": 4, "blend_bilateral": 5}, train={"clean_fraction": 1 / 6, "steps": 2 * STEPS},
+        network=_BLEND, train={"clean_fraction": 1 / 6, "steps": 2 * STEPS},
         continues="blend_clean"),
     # Arms 2 and 3 changed nothing without the blend; with it, the assignment's view of normal
     # differences or of offsets could be what lets the head tell a clean crease from noise.
     Arm("blend_clean_bilateral", "blend_clean with bilateral_edges' level-0 edge inputs (|n_i - n_j|^2, "
-        "|p_i - p_j|^2 in local spacings)", network={"filter_blend": 4, "blend_bilateral": 5,
-                                                     "edge_inputs": "bilateral"},
+        "|p_i - p_j|^2 in local spacings)", network={**_BLEND, "edge_inputs": "bilateral"},
         train={"clean_fraction": 1 / 6}),
     Arm("blend_clean_architecture9", "blend_clean with architecture9's positions (to the assignment only, as "
-        "offsets in local spacings)", network={"filter_blend": 4, "blend_bilateral": 5, "positions": "assignment"},
+        "offsets in local spacings)", network={**_BLEND, "positions": "assignment"},
         train={"clean_fraction": 1 / 6}),
     # Clean examples teach a network that cannot tell clean from noisy input to blur a little of
     # both: told the input's noise level, it need not.
     Arm("blend_clean_noise", "blend_clean with the noise channel: the input's estimated noise level as one more "
         "input on every face (UNetConfig.noise_channel, beyond the paper)",
-        network={"filter_blend": 4, "blend_bilateral": 5, "noise_channel": True, "in_features": 7},
+        network={**_BLEND, "noise_channel": True, "in_features": 7},
         train={"clean_fraction": 1 / 6}),
     Arm("blend_only_clean_noise", "blend_only_clean with the noise channel: a head that starts as the identity, "
         "told when the input is clean", network=_BLEND_ONLY_NOISE, train={"clean_fraction": 1 / 6}),
@@ -179,8 +179,9 @@ ARMS = (
     Arm("blend_only_clean_noise_strong", "blend_only_clean_noise with training noise up to 0.6 mean edge lengths "
         "(0.45 and 0.6 beside n1-n3) from step 0, so n3 lies inside the noise channel's training range",
         network=_BLEND_ONLY_NOISE, train={"clean_fraction": 1 / 6, "train_strengths": (0.45, 0.6)}),
-    # It loses at n3, and so does a free head started as the identity (validation_levels_research_heads.json). The bundled
-    # lineage, better at n3, trained on 20,000-face patches: does n3 want the context?
+    # It loses at n3, and so does a free head started as the identity
+    # (validation_levels_research_heads.json). The bundled lineage, better at n3, trained on
+    # 20,000-face patches: does n3 want the context?
     Arm("blend_only_clean_noise_20k_stage_big", "blend_only_clean_noise_20k_stage on 20,000-face patches (the "
         "bundled lineage's), the same 2,000 loss faces: four times the context per step, not more loss faces",
         network=_BLEND_ONLY_NOISE, train={**_STAGE_FROM_20K, "patch_faces": 20_000}),
@@ -190,7 +191,7 @@ ARMS = (
     # channel nor the blend-only head (a later session resumes it from its committed checkpoint).
     Arm("blend_clean_20k", "blend_clean for 20,000 steps on blend_only_clean_noise_20k's schedule (cosine from 1e-3 "
         "to 1e-5, validated every 1,000 steps): the long run without the noise channel and the identity start",
-        network={"filter_blend": 4, "blend_bilateral": 5},
+        network=_BLEND,
         train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
