@@ -1,13 +1,16 @@
 """Models on the held-back training meshes, per mesh and noise level: the selection set.
 
-    python -m benchmarks.bench_validation_levels [--models PATH ...] [--first-stage PATH] [--no-creases] [--name NAME]
+    python -m benchmarks.bench_validation_levels [--models PATH ...] [--first-stage PATH] [--passes K] [--no-creases]
+        [--name NAME]
 
 Training validates on three training meshes held back from the fit (config ``bundled``: cad,
 casting, sheep), one fresh draw per level, and logs their mean. This scores each model (model
 files or checkpoints; default: the bundled model) on the very same draws, split by level, so a
 candidate can be chosen per level without looking at the test set. With ``--first-stage``, every
 draw first goes through that model and the vertex update (a cascade's second stages,
-:mod:`jaxdenoise.training.cascade`); the first stage alone is then scored too.
+:mod:`jaxdenoise.training.cascade`); the first stage alone is then scored too. With ``--passes K``, each model is also scored run
+again on its own output (network and vertex update, then the network once more), up to K passes in
+all: rows with ``passes`` 1 to K.
 
 Rows: the raw normals' mean angle (degrees) against the clean mesh, per model, mesh and level, and
 per model and level over the meshes. Unless ``--no-creases``, also the research arms' crease error
@@ -22,10 +25,11 @@ from __future__ import annotations
 import argparse
 from collections import defaultdict
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 
-from benchmarks.common import REPO, meshes_or_say_why, result_name, write_results
+from benchmarks.common import REPO, meshes_or_say_why, positive_int, result_name, write_results
 from benchmarks.quality_bars import model_and_about
 from experiments import evaluation
 from experiments.configs import get_config
@@ -34,15 +38,15 @@ from jaxdenoise.training import examples
 from jaxdenoise.training.losses import example_error
 
 
-def score(params, network, meshes, train: training.TrainConfig, first_stage: str | None = None) -> list[dict]:
+def score(params, network, meshes, train: training.TrainConfig, in_front: Sequence = ()) -> list[dict]:
     """One row per validation draw of ``meshes``: the raw normals' error of the model on it, as
-    training validates (:func:`jaxdenoise.training.examples.validation_examples`), after the model
-    file ``first_stage`` where given."""
+    training validates (:func:`jaxdenoise.training.examples.validation_examples`), after the stages
+    ``in_front`` (``(params, network)`` pairs, each with its vertex update) where given."""
     # The draws depend on the run's seed, levels and patch size only; the network decides the
-    # border channel, and a cascade's first stage what the examples hold.
-    train = train.replace(network=network, cascade_from=first_stage, frame_sign_flips=False)
+    # border channel, and the stages in front what the examples hold.
+    train = train.replace(network=network, frame_sign_flips=False)
     return [{"mesh": e.name, "level": e.level, "faces": e.n_faces, "value": example_error(params, e, network)}
-            for e in examples.validation_examples(meshes, train)]
+            for e in examples.validation_examples(meshes, train, list(in_front))]
 
 
 def crease_rows(params, network, meshes) -> list[dict]:
@@ -67,6 +71,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", type=Path, nargs="*", help="model files or checkpoints (default: bundled)")
     parser.add_argument("--first-stage", type=Path, help="a cascade's first stage in front of every model")
+    parser.add_argument("--passes", type=positive_int, default=1,
+                        help="also score each model run again on its own output, up to this many passes in all")
     parser.add_argument("--no-creases", action="store_true",
                         help="leave out the crease error on the clean CAD training meshes")
     parser.add_argument("--name", type=result_name, default="validation_levels")
@@ -91,21 +97,26 @@ def main(argv=None) -> int:
                                                     if path.resolve().is_relative_to(REPO) else path)
         if in_front is not None:
             label = f"{in_front} -> {label}"
-        per_level = defaultdict(list)
-        for row in score(params, network, held_back, config.train, in_front):
-            per_level[row["level"]].append(row["value"])
-            rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, **row})
-        for level, values in per_level.items():
-            rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, "mesh": "mean",
-                         "level": level, "meshes": len(values), "value": float(np.mean(values))})
-        creases = ""
-        if cad and in_front is None:  # a cascade's second stage sees no clean mesh as such
-            found = crease_rows(params, network, cad)
-            rows += [{**r, **about, "model": label} for r in found]
-            creases = " ".join(f"{r['metric'].split('_')[2]} creases {r['value']:.2f}" for r in found
-                               if r["mesh"] == "mean")
-        print(label, " ".join(f"{level} {np.mean(v):.3f}" for level, v in per_level.items()),
-              f"all {np.mean([x for v in per_level.values() for x in v]):.3f}", creases, flush=True)
+        front = [] if in_front is None else [model_and_about(Path(in_front))[:2]]
+        for passes in range(1, args.passes + 1):
+            per_level = defaultdict(list)
+            again = [(params, network)] * (passes - 1)
+            shown = label if passes == 1 else f"{label} x{passes}"
+            for row in score(params, network, held_back, config.train, front + again):
+                per_level[row["level"]].append(row["value"])
+                rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, "passes": passes,
+                             **row})
+            for level, values in per_level.items():
+                rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, "passes": passes,
+                             "mesh": "mean", "level": level, "meshes": len(values), "value": float(np.mean(values))})
+            creases = ""
+            if cad and in_front is None and passes == 1:  # a later stage sees no clean mesh as such
+                found = crease_rows(params, network, cad)
+                rows += [{**r, **about, "model": label} for r in found]
+                creases = " ".join(f"{r['metric'].split('_')[2]} creases {r['value']:.2f}" for r in found
+                                   if r["mesh"] == "mean")
+            print(shown, " ".join(f"{level} {np.mean(v):.3f}" for level, v in per_level.items()),
+                  f"all {np.mean([x for v in per_level.values() for x in v]):.3f}", creases, flush=True)
     path = write_results(args.name, rows, {"meshes": sorted(m.name for m in held_back)})
     print(f"wrote {path}")
     return 0

@@ -118,6 +118,17 @@ def result_name(text: str) -> str:
     return text
 
 
+def positive_int(text: str) -> int:
+    """An argparse ``type`` for counts that must be a whole number >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number >= 1")
+    return value
+
+
 def write_results(name: str, rows: list[dict], extra: dict | None = None) -> Path:
     RESULTS.mkdir(parents=True, exist_ok=True)
     payload = {

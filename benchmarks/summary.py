@@ -507,6 +507,12 @@ def research_section() -> list[str]:
          "creases by check", "creases, second half", "wall (min)"], body)
 
 
+def _passes_label(row: dict) -> str:
+    """A model's label in the by-level tables, with ``xK`` where it ran K times on its own output."""
+    passes = row.get("passes", 1)
+    return row["model"] if passes == 1 else f"{row['model']} x{passes}"
+
+
 def validation_levels_section() -> list[str]:
     out = []
     for name, title in (("validation_levels", "Models on the held-back training meshes, by level"),
@@ -523,7 +529,8 @@ def validation_levels_section() -> list[str]:
                                                            "by level"),
                         ("validation_levels_research_sees_bases", "A head shown its bases' distances, by level"),
                         ("validation_levels_lineage", "The bundled model's first stages against the reference arm, "
-                                                      "by level")):
+                                                      "by level"),
+                        ("validation_levels_passes", "Models run again on their own output, by level")):
         result = load(name)
         if not result:
             continue
@@ -531,11 +538,14 @@ def validation_levels_section() -> list[str]:
         creases = [r for r in result["rows"] if r["mesh"] == "mean" and r["metric"].startswith("clean_cad_")]
         levels = list(dict.fromkeys(r["level"] for r in means))
         parts = [("near", "clean CAD near creases"), ("away", "away")] if creases else []
-        body = [[model] + [f"{value(means, model=model, level=level):.3f}" for level in levels]
+        body = [[model] + [f"{value([r for r in means if _passes_label(r) == model], level=level):.3f}"
+                           for level in levels]
                 + [f"{value(creases, model=model, metric=f'clean_cad_{part}_creases_deg'):.2f}" for part, _ in parts]
-                for model in dict.fromkeys(r["model"] for r in means)]
+                for model in dict.fromkeys(_passes_label(r) for r in means)]
         note = (" Then the raw normals on the clean CAD training meshes themselves, next to creases and away "
                 "from them, as the research arms score them (degrees)." if creases else "")
+        if any(r.get("passes", 1) > 1 for r in means):
+            note += " `B xK`: B run K times, each pass on what the last one and the vertex update left."
         out += section(title, name, result,
                        f"The raw normals' mean angle (degrees) on the draws training validates on "
                        f"({', '.join(result.get('meshes', []))}), per level; `A -> B`: B on what A and the vertex "

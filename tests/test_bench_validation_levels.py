@@ -43,3 +43,10 @@ def test_a_network_that_returns_its_input_keeps_clean_creases_and_a_filtering_on
     box_row = next(r for r in fresh if r["mesh"] == "box" and r["metric"] == "clean_cad_near_creases_deg")
     assert 0 < box_row["crease_faces"] < box_row["faces"]
     assert all(np.isfinite(r["value"]) for r in fresh if r["value"] is not None)
+
+
+@pytest.mark.parametrize("text", ["0", "-2", "two", "1.5"])
+def test_passes_must_be_a_whole_number_of_at_least_one(text, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_validation_levels.main(["--passes", text])
+    assert stop.value.code == 2 and "--passes" in capsys.readouterr().err

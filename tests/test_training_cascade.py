@@ -111,3 +111,20 @@ def test_a_cascade_names_a_usable_first_stage(ico, tmp_path):
     weights.save_model(multi, unet.init_params(jax.random.key(0), network), network)
     with pytest.raises(ValueError, match="multi-scale"):
         train(tiny_train_config(cascade_from=str(multi)), [ico])
+
+
+def test_validation_examples_run_a_chain_of_stages_in_turn(ico, stage_file, random_stage):
+    # A chain given replaces cascade_from: the draws go through each stage in turn, an empty
+    # chain leaves them as they were drawn.
+    config = tiny_train_config(cascade_from=stage_file, validation_patch_faces=1280)
+    chained = validation_examples([ico], config, [random_stage, random_stage])
+    plain = validation_examples([ico], config, [])
+    assert len(chained) == len(plain) == len(config.levels)
+    for twice, drawn, (m, level, noisy, face_ids, source_kind) in zip(chained, plain, validation_draws([ico], config)):
+        once = cascade.first_stage(noisy, m.faces, face_ids, random_stage)
+        expected = make_example(cascade.first_stage(once, m.faces, face_ids, random_stage), m.vertices, m.faces,
+                                face_ids, config.graph_kind, 0, m.name, level, source_kind)
+        np.testing.assert_allclose(twice.features, expected.features, atol=1e-6)
+        untouched = make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, 0, m.name, level, source_kind)
+        np.testing.assert_allclose(drawn.features, untouched.features, atol=1e-6)
+        assert np.abs(twice.features[:, :3] - drawn.features[:, :3]).max() > 1e-3

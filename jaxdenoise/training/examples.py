@@ -394,10 +394,21 @@ def validation_draws(meshes: Sequence[TrainingMesh], config: TrainConfig):
             yield m, level, m.vertices + offset, face_ids, source
 
 
-def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig) -> list[Example]:
+def validation_examples(meshes: Sequence[TrainingMesh], config: TrainConfig,
+                        stages_in_front: Sequence | None = None) -> list[Example]:
     """Fixed examples of held-back meshes (:func:`validation_draws`), not rotated; in a cascade,
-    what its first stage makes of each."""
-    return [make_example(_first_stage(noisy, m.faces, face_ids, config), m.vertices, m.faces, face_ids,
+    what its first stage makes of each. ``stages_in_front`` (``(params, network)`` pairs of
+    :func:`jaxdenoise.training.cascade.load_stage`), where given, replaces ``cascade_from``: each
+    draw goes through them in turn, for scoring a chain of stages (a model run again on its own
+    output, say) without training one."""
+    def seen(noisy, m, face_ids):
+        if stages_in_front is None:
+            return _first_stage(noisy, m.faces, face_ids, config)
+        for stage in stages_in_front:
+            noisy = cascade.first_stage(noisy, m.faces, face_ids, stage)
+        return noisy
+
+    return [make_example(seen(noisy, m, face_ids), m.vertices, m.faces, face_ids,
                          config.graph_kind, 0, m.name, level, source, _chamfer_points(config), config.chamfer_target,
                          config.network.border_channel, config.network.noise_channel)
             for m, level, noisy, face_ids, source in validation_draws(meshes, config)]
