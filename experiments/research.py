@@ -82,7 +82,10 @@ class Arm:
 # network (blend_only_clean_noise, its long run and the stages from that), and what those stages
 # change in training.
 _BLEND = {"filter_blend": 4, "blend_bilateral": 5}
-_BLEND_ONLY_NOISE = {**_BLEND, "head_output": "blend", "noise_channel": True, "in_features": 7}
+_BLEND_NOISE = {**_BLEND, "noise_channel": True, "in_features": 7}
+_BLEND_ONLY_NOISE = {**_BLEND_NOISE, "head_output": "blend"}
+# The long runs' schedule (the bundled lineage's): 20,000 steps, cosine from 1e-3 to 1e-5.
+_LONG_RUN = {"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}
 _STAGE_FROM_20K = {"clean_fraction": 1 / 6, "steps": 2_000, "schedule": "cosine", "learning_rate": 3e-4,
                    "validation_every": 500, "example_seed": 1,
                    "init_from": "experiments/checkpoints/research/blend_only_clean_noise_20k/model.msgpack"}
@@ -153,15 +156,14 @@ ARMS = (
     # both: told the input's noise level, it need not.
     Arm("blend_clean_noise", "blend_clean with the noise channel: the input's estimated noise level as one more "
         "input on every face (UNetConfig.noise_channel, beyond the paper)",
-        network={**_BLEND, "noise_channel": True, "in_features": 7},
-        train={"clean_fraction": 1 / 6}),
+        network=_BLEND_NOISE, train={"clean_fraction": 1 / 6}),
     Arm("blend_only_clean_noise", "blend_only_clean with the noise channel: a head that starts as the identity, "
         "told when the input is clean", network=_BLEND_ONLY_NOISE, train={"clean_fraction": 1 / 6}),
     # The long run the protocol promotes the winner to: longer than a session, so its checkpoint is
     # committed as it goes and a later session resumes it exactly.
     Arm("blend_only_clean_noise_20k", "blend_only_clean_noise for 20,000 steps, the rate cosine-decayed from 1e-3 "
         "to 1e-5 (the bundled lineage's schedule), validated every 1,000 steps", network=_BLEND_ONLY_NOISE,
-        train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
+        train=_LONG_RUN),
     # At 20k steps that run matches the bundled model at n1-n2, not at n3, where it is worse than
     # its own best basis (blend_bases.json) and better when told a lower level than the input's:
     # at the top of its training range the noise channel leads it astray. Two stages from it at
@@ -191,8 +193,15 @@ ARMS = (
     # channel nor the blend-only head (a later session resumes it from its committed checkpoint).
     Arm("blend_clean_20k", "blend_clean for 20,000 steps on blend_only_clean_noise_20k's schedule (cosine from 1e-3 "
         "to 1e-5, validated every 1,000 steps): the long run without the noise channel and the identity start",
-        network=_BLEND,
-        train={"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}),
+        network=_BLEND, train=_LONG_RUN),
+    # At 10,000 steps the control is at n3 9.68 where the crease winner ended at 10.02: its design
+    # costs n3. The half of it that keeps clean creases is the noise channel (blend_clean_noise's
+    # creases 2.84 against blend_clean's 8.23 at 1,500 steps), and a model with the channel improves
+    # when run again on its own output (validation_levels_passes.json). So the long run of the
+    # free head with the channel, which is the control plus the channel:
+    Arm("blend_clean_noise_20k", "blend_clean_noise for 20,000 steps on the long runs' schedule (cosine from 1e-3 "
+        "to 1e-5, validated every 1,000 steps): blend_clean_20k with the noise channel, the crease winner's long run "
+        "without its blend-only head", network=_BLEND_NOISE, train=_LONG_RUN),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
