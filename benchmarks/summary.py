@@ -530,7 +530,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_research_sees_bases", "A head shown its bases' distances, by level"),
                         ("validation_levels_lineage", "The bundled model's first stages against the reference arm, "
                                                       "by level"),
-                        ("validation_levels_passes", "Models run again on their own output, by level")):
+                        ("validation_levels_passes", "Models run again on their own output, by level"),
+                        ("validation_levels_research_control", "The crease winner's long run and its control "
+                                                               "without the channel and the blend-only head")):
         result = load(name)
         if not result:
             continue
