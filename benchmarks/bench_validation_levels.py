@@ -8,9 +8,9 @@ casting, sheep), one fresh draw per level, and logs their mean. This scores each
 files or checkpoints; default: the bundled model) on the very same draws, split by level, so a
 candidate can be chosen per level without looking at the test set. With ``--first-stage``, every
 draw first goes through that model and the vertex update (a cascade's second stages,
-:mod:`jaxdenoise.training.cascade`); the first stage alone is then scored too. With ``--passes K``, each model is also scored run
-again on its own output (network and vertex update, then the network once more), up to K passes in
-all: rows with ``passes`` 1 to K.
+:mod:`jaxdenoise.training.cascade`); the first stage alone is then scored too. With ``--passes K``,
+each model is also scored run again on its own output (network and vertex update, then the network
+once more), up to K passes in all: rows with ``passes`` 1 to K.
 
 Rows: the raw normals' mean angle (degrees) against the clean mesh, per model, mesh and level, and
 per model and level over the meshes. Unless ``--no-creases``, also the research arms' crease error
