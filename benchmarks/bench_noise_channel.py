@@ -17,7 +17,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from benchmarks.common import meshes_or_say_why, write_results
+from benchmarks.common import meshes_or_say_why, positive_int, write_results
 from jaxdenoise import facet_graph, mesh, noise, noise_level, patches
 from jaxdenoise.training import examples
 
@@ -47,16 +47,9 @@ def readings(m, patch_faces: int, seed: int = 0) -> list[dict]:
     return rows
 
 
-def _positive(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"--patch-faces must be at least 1, got {value}")
-    return value
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--patch-faces", type=_positive, default=5000)
+    parser.add_argument("--patch-faces", type=positive_int, default=5000)
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
     if root is None:

@@ -34,7 +34,7 @@ from benchmarks.quality_bars import model_and_about
 from experiments import evaluation
 from experiments.configs import get_config
 from jaxdenoise import pipeline, training
-from jaxdenoise.training import examples
+from jaxdenoise.training import cascade, examples
 from jaxdenoise.training.losses import example_error
 
 
@@ -97,7 +97,7 @@ def main(argv=None) -> int:
                                                     if path.resolve().is_relative_to(REPO) else path)
         if in_front is not None:
             label = f"{in_front} -> {label}"
-        front = [] if in_front is None else [model_and_about(Path(in_front))[:2]]
+        front = [] if in_front is None else [cascade.load_stage(in_front)]
         for passes in range(1, args.passes + 1):
             per_level = defaultdict(list)
             again = [(params, network)] * (passes - 1)
