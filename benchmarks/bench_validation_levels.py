@@ -41,12 +41,18 @@ from jaxdenoise.training.losses import example_error
 def score(params, network, meshes, train: training.TrainConfig, in_front: Sequence = ()) -> list[dict]:
     """One row per validation draw of ``meshes``: the raw normals' error of the model on it, as
     training validates (:func:`jaxdenoise.training.examples.validation_examples`), after the stages
-    ``in_front`` (``(params, network)`` pairs, each with its vertex update) where given."""
+    ``in_front`` (``(params, network)`` pairs, each with its vertex update) where given; for a
+    network with the noise channel also the draw's ``noise_reading``, what that channel read."""
     # The draws depend on the run's seed, levels and patch size only; the network decides the
     # border channel, and the stages in front what the examples hold.
     train = train.replace(network=network, frame_sign_flips=False)
-    return [{"mesh": e.name, "level": e.level, "faces": e.n_faces, "value": example_error(params, e, network)}
-            for e in examples.validation_examples(meshes, train, list(in_front))]
+    rows = []
+    for e in examples.validation_examples(meshes, train, list(in_front)):
+        row = {"mesh": e.name, "level": e.level, "faces": e.n_faces, "value": example_error(params, e, network)}
+        if network.noise_channel:  # the draw's noise reading, the network's last input column
+            row["noise_reading"] = float(e.features[0, -1])
+        rows.append(row)
+    return rows
 
 
 def crease_rows(params, network, meshes) -> list[dict]:

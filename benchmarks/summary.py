@@ -532,7 +532,9 @@ def validation_levels_section() -> list[str]:
                                                       "by level"),
                         ("validation_levels_passes", "Models run again on their own output, by level"),
                         ("validation_levels_research_control", "The crease winner's long run and its control "
-                                                               "without the channel and the blend-only head")):
+                                                               "without the channel and the blend-only head"),
+                        ("validation_levels_research_channel", "The control with the noise channel, against the "
+                                                               "crease winner and the control")):
         result = load(name)
         if not result:
             continue

@@ -1,0 +1,59 @@
+"""bench_routing: each draw takes exactly one model's error, chosen by its noise reading, and a
+levels file that cannot be routed is refused by name."""
+
+import argparse
+
+import pytest
+
+from benchmarks import bench_routing
+
+LOW, HIGH = ("a/model.msgpack", 2), ("b/model.msgpack", 1)
+
+
+def _rows():
+    """Two meshes at two levels; the low model is better at n1, the high one at n3."""
+    values = {("m", "n1"): (1.0, 2.0, 0.4), ("k", "n1"): (3.0, 5.0, 0.5),
+              ("m", "n3"): (9.0, 6.0, 1.3), ("k", "n3"): (8.0, 4.0, 0.9)}
+    rows = []
+    for (mesh, level), (low, high, reading) in values.items():
+        rows.append({"metric": "validation_raw_deg", "model": LOW[0], "passes": LOW[1], "mesh": mesh, "level": level,
+                     "value": low, "noise_reading": reading})
+        rows.append({"metric": "validation_raw_deg", "model": HIGH[0], "passes": HIGH[1], "mesh": mesh, "level": level,
+                     "value": high})
+        # Rows of another pass count and the means must not be taken for the draws.
+        rows.append({"metric": "validation_raw_deg", "model": LOW[0], "passes": 1, "mesh": mesh, "level": level,
+                     "value": 100.0})
+    rows.append({"metric": "validation_raw_deg", "model": LOW[0], "passes": LOW[1], "mesh": "mean", "level": "n1",
+                 "value": 100.0})
+    return rows
+
+
+def test_routing_takes_the_low_model_below_the_threshold_and_the_high_one_elsewhere():
+    draws = bench_routing.draws_of(_rows(), LOW, HIGH)
+    assert draws["k", "n3"] == (8.0, 4.0, 0.9)
+    assert bench_routing.route(draws, 0.0) == {"n1": (3.5, 0, 2), "n3": (5.0, 0, 2)}  # all high
+    assert bench_routing.route(draws, 10.0) == {"n1": (2.0, 2, 2), "n3": (8.5, 2, 2)}  # all low
+    # Between the readings: k's n3 draw (0.9) goes low, m's (1.3) stays high; n1 all low.
+    assert bench_routing.route(draws, 1.0) == {"n1": (2.0, 2, 2), "n3": (7.0, 1, 2)}  # (8 + 6) / 2
+    # A reading equal to the threshold is not below it.
+    assert bench_routing.route(draws, 0.5)["n1"] == (3.0, 1, 2)
+
+
+def test_a_file_without_a_model_or_a_reading_is_refused_by_name():
+    rows = [r for r in _rows() if not (r["model"] == HIGH[0] and r["mesh"] == "k" and r["level"] == "n3")]
+    with pytest.raises(ValueError, match="b/model.msgpack at 1 pass.*k n3"):
+        bench_routing.draws_of(rows, LOW, HIGH)
+    unread = [{k: v for k, v in r.items() if k != "noise_reading"} for r in _rows()]
+    with pytest.raises(ValueError, match="no noise reading for"):
+        bench_routing.draws_of(unread, LOW, HIGH)
+
+
+def test_model_labels_passes_and_thresholds_parse_or_are_refused():
+    assert bench_routing.model_and_passes("a/model.msgpackx2") == ("a/model.msgpack", 2)
+    assert bench_routing.model_and_passes("experiments/x/model.msgpack") == ("experiments/x/model.msgpack", 1)
+    assert bench_routing.thresholds("0.5, 1") == [0.5, 1.0]
+    with pytest.raises(argparse.ArgumentTypeError):
+        bench_routing.model_and_passes("a/model.msgpackx3")
+    for bad in ("", "-1", "one", "nan"):
+        with pytest.raises(argparse.ArgumentTypeError):
+            bench_routing.thresholds(bad)
