@@ -128,6 +128,8 @@ def main(argv=None) -> int:
             "bilateral_median_angular_error": (float(np.median(classic)), "deg"),
             "bilateral_faces_above_10deg": (float(np.mean(classic > 10.0)), "fraction"),
             "flat_share_after_update": (flat, "fraction"),
+            # What a noise-channel network reads on this input (bench_routing routes by it).
+            "noise_reading": (noise_level.noise_channel(prepared.vertices, prepared.faces), "n2_noise"),
         }
         rows.extend({"metric": k, "value": v, "unit": u, **common} for k, (v, u) in values.items())
         print(f"{name:12s} {level} {draw} noisy {values['angular_error_noisy'][0]:6.2f}  raw "

@@ -630,13 +630,32 @@ def noise_channel_section() -> list[str]:
         ["input", "whole mesh", "patch"], body)
 
 
+def routing_section() -> list[str]:
+    result = load("routing")
+    if not result:
+        return []
+    rows = result["rows"]
+    levels = list(dict.fromkeys(r["level"] for r in rows if r["metric"] == "validation_raw_deg"))
+    body = [[f"{t:g}"] + [f"{value(rows, metric='validation_raw_deg', threshold=t, level=level):.3f} "
+                          f"({value(rows, metric='routed_low', threshold=t, level=level):.0f} low)" for level in levels]
+            + [f"{value(rows, metric=f'clean_cad_{part}_creases_deg', threshold=t):.2f}" for part in ("near", "away")]
+            for t in dict.fromkeys(r["threshold"] for r in rows)]
+    low, high = (f"{m} x{k}" for m, k in (result["low"], result["high"]))
+    return section("Two models routed by the noise reading", "routing", result,
+                   f"Each held-back draw of `{result['levels']}` goes to {low} where the noise channel reads below "
+                   f"the threshold and to {high} elsewhere (how many went low in brackets); the raw normals' "
+                   "mean angle per level (degrees), then the routed model's on the clean CAD training meshes, "
+                   "next to creases and away.") + table(
+        ["threshold"] + levels + ["clean CAD near creases", "away"], body)
+
+
 SECTIONS = (core_section, network_section, vertex_update_section, coarsening_section, train_section,
             baselines_section, quality_section, options_section, refinement_section, candidate_refinement_section,
             scans_section,
             clean_input_section, lambda: clean_input_section("clean_input_stage_clean"),
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
-            validation_levels_section, blend_bases_section, noise_channel_section, scans_gt_section)
+            validation_levels_section, routing_section, blend_bases_section, noise_channel_section, scans_gt_section)
 
 
 def render() -> str:
