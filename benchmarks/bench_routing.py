@@ -1,7 +1,9 @@
-"""Two models routed by the input's noise reading, on the held-back training meshes.
+"""Two models routed by the input's noise reading: on the held-back training meshes, or on the
+test set.
 
     python -m benchmarks.bench_routing --levels NAME --low MODEL[xK] --high MODEL[xK]
         [--thresholds T,T,...] [--name NAME]
+    python -m benchmarks.bench_routing --quality LOW_NAME HIGH_NAME [--thresholds T,T,...] [--name NAME]
 
 A research measurement, not in the product. The noise channel's reading
 (:func:`jaxdenoise.noise_level.noise_channel`: about 0.45 / 0.85 / 1.2 at the paper's n1 / n2 /
@@ -16,8 +18,16 @@ routed by their own reading, and the routed model's crease error on them is meas
 itself).
 
 Rows, per threshold: the routed mean per level (``validation_raw_deg``), how many draws went to
-``--low`` (``routed_low``), and the clean CAD crease error near and away from creases. Writes
-``benchmarks/results/routing.json`` (``NAME.json`` with ``--name``).
+``--low`` (``routed_low``), and the clean CAD crease error near and away from creases.
+
+With ``--quality``, the same routing of the test cases of two ``bench_quality`` results files
+(``LOW_NAME`` below the threshold, ``HIGH_NAME`` elsewhere), which must hold the same cases with
+the same readings (their ``noise_reading`` rows); each routed case keeps every row of the file it
+was routed to, and the issue's bars are computed again on them
+(:func:`benchmarks.quality_bars.bars`). Rows, per threshold: each test mesh's and level's mean
+``angular_error`` with ``routed_low`` draws, then the ``bar_*`` rows.
+
+Writes ``benchmarks/results/routing.json`` (``NAME.json`` with ``--name``).
 """
 
 from __future__ import annotations
@@ -32,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import REPO, RESULTS, meshes_or_say_why, result_name, write_results
-from benchmarks.quality_bars import model_and_about
+from benchmarks.quality_bars import bars, model_and_about
 from experiments import evaluation
 from experiments.configs import get_config
 from jaxdenoise import noise_level, pipeline, training
@@ -92,14 +102,85 @@ def route(draws: dict[tuple, tuple], threshold: float) -> dict[str, tuple[float,
             for level, picked in per_level.items()}
 
 
+def cases_of(rows: list[dict]) -> dict[tuple, list[dict]]:
+    """``{(source, mesh, level, draw): [rows]}`` of a bench_quality file's per-case rows."""
+    cases = defaultdict(list)
+    for r in rows:
+        if not r["metric"].startswith("bar_"):
+            cases[r["source"], r["mesh"], r["level"], r["draw"]].append(r)
+    return cases
+
+
+def route_cases(low_rows: list[dict], high_rows: list[dict], threshold: float) -> list[dict]:
+    """Every case's rows from the low file where its noise reading is below ``threshold``, from the
+    high file elsewhere, each tagged ``routed``; files whose cases or readings differ raise
+    ValueError naming the first difference."""
+    low, high = cases_of(low_rows), cases_of(high_rows)
+    if low.keys() != high.keys():
+        raise ValueError(f"the files hold different cases: {sorted(low.keys() ^ high.keys())[:3]} ...")
+    out = []
+    for key, rows in low.items():
+        readings = [next((r["value"] for r in side if r["metric"] == "noise_reading"), None) for side in (rows, high[key])]
+        if readings[0] is None or readings[1] is None:
+            raise ValueError(f"no noise_reading row for {key}: score both models with the current bench_quality")
+        if abs(readings[0] - readings[1]) > 1e-9:
+            raise ValueError(f"{key} reads {readings[0]} in one file and {readings[1]} in the other: not the same draw")
+        side, picked = ("low", rows) if readings[0] < threshold else ("high", high[key])
+        out += [{**r, "routed": side} for r in picked]
+    return out
+
+
+def quality_rows(low_rows: list[dict], high_rows: list[dict], threshold: float) -> list[dict]:
+    """Per test mesh and level, the routed mean ``angular_error`` and how many draws went low;
+    then the bars on the routed cases."""
+    routed = route_cases(low_rows, high_rows, threshold)
+    groups = defaultdict(list)
+    for r in routed:
+        if r["metric"] == "angular_error":
+            groups[r["source"], r["mesh"], r["level"]].append(r)
+    rows = [{"metric": "angular_error", "unit": "deg", "threshold": threshold, "source": source, "mesh": mesh_name,
+             "level": level, "faces": found[0]["faces"], "draws": len(found),
+             "routed_low": sum(r["routed"] == "low" for r in found), "value": float(np.mean([r["value"] for r in found]))}
+            for (source, mesh_name, level), found in groups.items()]
+    names = sorted({r["mesh"] for r in routed if r["source"] == "fresh"})
+    return rows + [{**bar, "threshold": threshold} for bar in bars(routed, names)]
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--levels", type=result_name, required=True, help="a bench_validation_levels results name")
-    parser.add_argument("--low", type=model_and_passes, required=True, help="the model below the threshold")
-    parser.add_argument("--high", type=model_and_passes, required=True, help="the model at or above it")
+    chosen = parser.add_mutually_exclusive_group(required=True)
+    chosen.add_argument("--levels", type=result_name, help="a bench_validation_levels results name")
+    chosen.add_argument("--quality", type=result_name, nargs=2, metavar=("LOW_NAME", "HIGH_NAME"),
+                        help="two bench_quality results names: below the threshold, and at or above it")
+    parser.add_argument("--low", type=model_and_passes, help="with --levels: the model below the threshold")
+    parser.add_argument("--high", type=model_and_passes, help="with --levels: the model at or above it")
     parser.add_argument("--thresholds", type=thresholds, default=thresholds("0.6,0.8,1.0,1.2"))
     parser.add_argument("--name", type=result_name, default="routing")
     args = parser.parse_args(argv)
+    if args.quality:
+        return quality_main(args)
+    if args.low is None or args.high is None:
+        parser.error("--levels needs --low and --high")
+    return levels_main(args)
+
+
+def quality_main(args) -> int:
+    """``--quality``: the test cases of two bench_quality files, routed."""
+    low_rows, high_rows = (json.loads((RESULTS / f"{n}.json").read_text())["rows"] for n in args.quality)
+    rows = []
+    for t in args.thresholds:
+        found = quality_rows(low_rows, high_rows, t)
+        rows += found
+        print(f"threshold {t}:", " ".join(f"{b['level']} {b['value']:.2f} ({'met' if b['met'] else 'not met'})"
+                                          for b in found if b["metric"] == "bar_fresh_vs_best_baseline"), flush=True)
+    path = write_results(args.name, rows, {"quality": args.quality})
+    print(f"wrote {path}")
+    return 0
+
+
+def levels_main(args) -> int:
+    """``--levels``: the held-back draws of a bench_validation_levels file, routed, and the clean
+    CAD training meshes by their own readings."""
     draws = draws_of(json.loads((RESULTS / f"{args.levels}.json").read_text())["rows"], args.low, args.high)
     root = meshes_or_say_why()
     if root is None:

@@ -57,3 +57,38 @@ def test_model_labels_passes_and_thresholds_parse_or_are_refused():
     for bad in ("", "-1", "one", "nan"):
         with pytest.raises(argparse.ArgumentTypeError):
             bench_routing.thresholds(bad)
+
+
+def _case_rows(error_at: dict, readings: dict) -> list[dict]:
+    """A bench_quality file's per-case rows: one fresh n1 draw each of two meshes, a real pair."""
+    rows = []
+    for (source, mesh, level, draw), error in error_at.items():
+        common = {"source": source, "mesh": mesh, "level": level, "draw": draw, "faces": 10, "unit": "deg"}
+        rows += [{"metric": "angular_error", "value": error, **common},
+                 {"metric": "noise_reading", "value": readings[mesh], **common}]
+    return rows + [{"metric": "bar_fresh_vs_best_baseline", "value": 99.0, "source": "x", "mesh": "all", "level": "n1"}]
+
+
+CASES = [("fresh", "a", "n1", 0), ("fresh", "b", "n1", 0), ("real", "c", "n2", "file")]
+READINGS = {"a": 0.4, "b": 1.3, "c": 0.9}
+
+
+def test_test_cases_are_routed_whole_by_their_reading():
+    low = _case_rows(dict(zip(CASES, (1.0, 2.0, 3.0))), READINGS)
+    high = _case_rows(dict(zip(CASES, (10.0, 20.0, 30.0))), READINGS)
+    routed = bench_routing.route_cases(low, high, 1.0)
+    errors = {(r["mesh"], r["routed"]): r["value"] for r in routed if r["metric"] == "angular_error"}
+    assert errors == {("a", "low"): 1.0, ("b", "high"): 20.0, ("c", "low"): 3.0}
+    assert not any(r["metric"].startswith("bar_") for r in routed)  # the files' own bars are not carried over
+    assert len(routed) == 6  # each case keeps every row of the file it went to
+
+
+def test_test_files_with_other_cases_or_readings_are_refused():
+    low = _case_rows(dict(zip(CASES, (1.0, 2.0, 3.0))), READINGS)
+    with pytest.raises(ValueError, match="different cases"):
+        bench_routing.route_cases(low, _case_rows(dict(zip(CASES[:2], (1.0, 2.0))), READINGS), 1.0)
+    with pytest.raises(ValueError, match="not the same draw"):
+        bench_routing.route_cases(low, _case_rows(dict(zip(CASES, (1.0, 2.0, 3.0))), {**READINGS, "b": 1.2}), 1.0)
+    unread = [r for r in low if r["metric"] != "noise_reading"]
+    with pytest.raises(ValueError, match="no noise_reading row"):
+        bench_routing.route_cases(unread, unread, 1.0)
