@@ -21,8 +21,8 @@ Rows, per threshold: the routed mean per level (``validation_raw_deg``), how man
 ``--low`` (``routed_low``), and the clean CAD crease error near and away from creases.
 
 With ``--quality``, the same routing of the test cases of two ``bench_quality`` results files
-(``LOW_NAME`` below the threshold, ``HIGH_NAME`` elsewhere), which must hold the same cases with
-the same readings (their ``noise_reading`` rows); each routed case keeps every row of the file it
+(``LOW_NAME`` below the threshold, ``HIGH_NAME`` elsewhere), which must hold the same cases (the
+same noisy inputs) and one of them each case's ``noise_reading``; each routed case keeps every row of the file it
 was routed to, and the issue's bars are computed again on them
 (:func:`benchmarks.quality_bars.bars`). Rows, per threshold: each test mesh's and level's mean
 ``angular_error`` with ``routed_low`` draws, then the ``bar_*`` rows.
@@ -113,19 +113,29 @@ def cases_of(rows: list[dict]) -> dict[tuple, list[dict]]:
 
 def route_cases(low_rows: list[dict], high_rows: list[dict], threshold: float) -> list[dict]:
     """Every case's rows from the low file where its noise reading is below ``threshold``, from the
-    high file elsewhere, each tagged ``routed``; files whose cases or readings differ raise
-    ValueError naming the first difference."""
+    high file elsewhere, each tagged ``routed``. The reading comes from whichever file has it (an
+    older file has none); the same draw is told by the noisy input's error, which must agree.
+    Files whose cases or noisy inputs differ, or that both lack a reading, raise ValueError naming
+    the first difference."""
     low, high = cases_of(low_rows), cases_of(high_rows)
     if low.keys() != high.keys():
-        raise ValueError(f"the files hold different cases: {sorted(low.keys() ^ high.keys())[:3]} ...")
+        raise ValueError(f"the files hold different cases: {sorted(low.keys() ^ high.keys(), key=str)[:3]} ...")
+
+    def first(rows, metric):
+        return next((r["value"] for r in rows if r["metric"] == metric), None)
+
     out = []
     for key, rows in low.items():
-        readings = [next((r["value"] for r in side if r["metric"] == "noise_reading"), None) for side in (rows, high[key])]
-        if readings[0] is None or readings[1] is None:
-            raise ValueError(f"no noise_reading row for {key}: score both models with the current bench_quality")
-        if abs(readings[0] - readings[1]) > 1e-9:
-            raise ValueError(f"{key} reads {readings[0]} in one file and {readings[1]} in the other: not the same draw")
-        side, picked = ("low", rows) if readings[0] < threshold else ("high", high[key])
+        noisy = [first(side, "angular_error_noisy") for side in (rows, high[key])]
+        if noisy[0] is None or noisy[1] is None or abs(noisy[0] - noisy[1]) > 1e-9:
+            raise ValueError(f"{key}: the noisy input's error is {noisy[0]} in one file and {noisy[1]} in the other: "
+                             "not the same draw")
+        reading = first(rows, "noise_reading")
+        reading = first(high[key], "noise_reading") if reading is None else reading
+        if reading is None:
+            raise ValueError(f"no noise_reading row for {key} in either file: score one model with the current "
+                             "bench_quality")
+        side, picked = ("low", rows) if reading < threshold else ("high", high[key])
         out += [{**r, "routed": side} for r in picked]
     return out
 

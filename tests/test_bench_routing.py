@@ -65,6 +65,7 @@ def _case_rows(error_at: dict, readings: dict) -> list[dict]:
     for (source, mesh, level, draw), error in error_at.items():
         common = {"source": source, "mesh": mesh, "level": level, "draw": draw, "faces": 10, "unit": "deg"}
         rows += [{"metric": "angular_error", "value": error, **common},
+                 {"metric": "angular_error_noisy", "value": 20.0 + len(mesh), **common},
                  {"metric": "noise_reading", "value": readings[mesh], **common}]
     return rows + [{"metric": "bar_fresh_vs_best_baseline", "value": 99.0, "source": "x", "mesh": "all", "level": "n1"}]
 
@@ -80,15 +81,20 @@ def test_test_cases_are_routed_whole_by_their_reading():
     errors = {(r["mesh"], r["routed"]): r["value"] for r in routed if r["metric"] == "angular_error"}
     assert errors == {("a", "low"): 1.0, ("b", "high"): 20.0, ("c", "low"): 3.0}
     assert not any(r["metric"].startswith("bar_") for r in routed)  # the files' own bars are not carried over
-    assert len(routed) == 6  # each case keeps every row of the file it went to
+    assert len(routed) == 9  # each case keeps every row of the file it went to
+    # A file with no readings (scored before they were recorded) is routed by the other's.
+    unread = [r for r in high if r["metric"] != "noise_reading"]
+    again = bench_routing.route_cases(low, unread, 1.0)
+    assert {(r["mesh"], r["routed"]): r["value"] for r in again if r["metric"] == "angular_error"} == errors
 
 
-def test_test_files_with_other_cases_or_readings_are_refused():
+def test_test_files_with_other_cases_or_draws_or_no_readings_are_refused():
     low = _case_rows(dict(zip(CASES, (1.0, 2.0, 3.0))), READINGS)
     with pytest.raises(ValueError, match="different cases"):
         bench_routing.route_cases(low, _case_rows(dict(zip(CASES[:2], (1.0, 2.0))), READINGS), 1.0)
+    other_draw = [{**r, "value": 21.5} if r["metric"] == "angular_error_noisy" and r["mesh"] == "b" else r for r in low]
     with pytest.raises(ValueError, match="not the same draw"):
-        bench_routing.route_cases(low, _case_rows(dict(zip(CASES, (1.0, 2.0, 3.0))), {**READINGS, "b": 1.2}), 1.0)
+        bench_routing.route_cases(low, other_draw, 1.0)
     unread = [r for r in low if r["metric"] != "noise_reading"]
     with pytest.raises(ValueError, match="no noise_reading row"):
         bench_routing.route_cases(unread, unread, 1.0)
