@@ -202,7 +202,10 @@ def quality_section() -> list[str]:
                                 None),
                                ("quality_stage_clean_tuned", "The same with the adaptive refinement chosen for it",
                                 None),
-                               ("quality_stage_clean_without_refinement", "The same without the refinement", None)):
+                               ("quality_stage_clean_without_refinement", "The same without the refinement", None),
+                               ("quality_winner_x2", "The crease winner's long run, run twice (network and vertex "
+                                                     "update, then the network again)", None),
+                               ("quality_control_x2", "Its control, run twice", None)):
         result = load(name)
         if not result:
             continue
@@ -630,6 +633,24 @@ def noise_channel_section() -> list[str]:
         ["input", "whole mesh", "patch"], body)
 
 
+def routing_quality_section() -> list[str]:
+    out = []
+    for name in ("routing_quality_winner_x2_bundled",):
+        result = load(name)
+        if not result:
+            continue
+        low, high = result["quality"]
+        for t in dict.fromkeys(r["threshold"] for r in result["rows"]):
+            here = [r for r in result["rows"] if r["threshold"] == t]
+            sent = sum(r["routed_low"] for r in here if r["metric"] == "angular_error")
+            total = sum(r["draws"] for r in here if r["metric"] == "angular_error")
+            out += section(f"Two models routed by the noise reading on the test set, threshold {t:g}", name, result,
+                           f"Each test case scored by `{low}` where the noise channel reads below {t:g} ({sent} of "
+                           f"{total} cases), by `{high}` elsewhere; the bars computed again on the routed cases.") \
+                + bars_table(here) + [""]
+    return out
+
+
 def routing_section() -> list[str]:
     result = load("routing")
     if not result:
@@ -653,9 +674,10 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             baselines_section, quality_section, options_section, refinement_section, candidate_refinement_section,
             scans_section,
             clean_input_section, lambda: clean_input_section("clean_input_stage_clean"),
+            lambda: clean_input_section("clean_input_research_20k"),
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
-            validation_levels_section, routing_section, blend_bases_section, noise_channel_section, scans_gt_section)
+            validation_levels_section, routing_section, routing_quality_section, blend_bases_section, noise_channel_section, scans_gt_section)
 
 
 def render() -> str:
