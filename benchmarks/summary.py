@@ -205,6 +205,7 @@ def quality_section() -> list[str]:
                                ("quality_stage_clean_without_refinement", "The same without the refinement", None),
                                ("quality_winner_x2", "The crease winner's long run, run twice (network and vertex "
                                                      "update, then the network again)", None),
+                               ("quality_winner_x2_without_refinement", "The same without the refinement", None),
                                ("quality_control_x2", "Its control, run twice", None)):
         result = load(name)
         if not result:
