@@ -5,7 +5,8 @@
 Training gives the network the estimate of each example's own patch, inference that of the
 whole mesh; the channel is only the same input in both if a patch reads what its mesh does. Per
 training mesh (``../shared/meshes/synthetic/train``), clean and at the paper's n1 / n2 / n3 (one
-fresh draw each, seed fixed) and on its real noisy files: :func:`jaxdenoise.noise_level.noise_channel`
+fresh draw each, seed fixed; then at 0.5 mean edge lengths and with outliers, a tenth of the
+vertices moved by N(0, 1) mean edge lengths) and on its real noisy files: :func:`jaxdenoise.noise_level.noise_channel`
 of the whole mesh and of one breadth-first training patch of ``--patch-faces`` faces (the
 research arms' size), and their means per level. Writes ``benchmarks/results/noise_channel.json``.
 """
@@ -33,6 +34,10 @@ def readings(m, patch_faces: int, seed: int = 0) -> list[dict]:
     inputs = {level: m.vertices if level == "clean" else
               m.vertices + noise.displacements(m.vertices, m.faces, noise.level_strength(level), rng=rng)
               for level in LEVELS}
+    # Beyond the paper's levels, drawn after them so that their draws stay as they were: strong
+    # noise, and outliers (a tenth of the vertices, one mean edge length), which a median reads little of.
+    inputs["0.5"] = m.vertices + noise.displacements(m.vertices, m.faces, 0.5, rng=rng)
+    inputs["impulsive 1.0"] = m.vertices + noise.displacements(m.vertices, m.faces, 1.0, kind="impulsive", rng=rng)
     inputs.update({f"real {level}": vertices for level, vertices in m.noisy.items()})
     rows = []
     open_mesh = bool(mesh.border_faces(m.faces).any())  # as training tells a patch (make_example)
