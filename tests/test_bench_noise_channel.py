@@ -1,5 +1,5 @@
 """bench_noise_channel's readings: whole mesh and patch rows per input, a clean CAD mesh at zero,
-the noise levels in order, real noisy files read too."""
+the noise levels in order (strong noise above n3), real noisy files read too."""
 
 import numpy as np
 import pytest
@@ -15,12 +15,12 @@ def test_a_clean_box_reads_zero_and_the_levels_read_in_order_on_the_mesh_and_its
     real = np.asarray(box.vertices) + noise.displacements(np.asarray(box.vertices), np.asarray(box.faces), 0.2, rng=5)
     m = examples.training_mesh("box", box, {"n2": trimesh.Trimesh(real, box.faces, process=False)}, category="cad")
     rows = bench_noise_channel.readings(m, patch_faces=400)
-    inputs = ["clean", "n1", "n2", "n3", "real n2"]
+    inputs = ["clean", "n1", "n2", "n3", "0.5", "impulsive 1.0", "real n2"]
     for metric in ("noise_channel_whole_mesh", "noise_channel_patch"):
         values = {r["input"]: r["value"] for r in rows if r["metric"] == metric}
         assert list(values) == inputs
         assert values["clean"] == pytest.approx(0.0, abs=1e-6)
-        assert 0 < values["n1"] < values["n2"] < values["n3"]
+        assert 0 < values["n1"] < values["n2"] < values["n3"] < values["0.5"]
     assert all(r["patch_faces"] == 400 for r in rows if r["metric"] == "noise_channel_patch")
 
 
