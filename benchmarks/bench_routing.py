@@ -76,8 +76,10 @@ def draws_of(rows: list[dict], low: tuple[str, int], high: tuple[str, int]) -> d
     ``rows``; a draw missing either model or a reading raises ValueError naming it."""
     values = {(r["model"], r["passes"], r["mesh"], r["level"]): r["value"]
               for r in rows if r["metric"] == METRIC and r["mesh"] != "mean"}
+    # What the channel read on the draw itself: a later pass or stage reads what the first made of it.
     readings = {(r["mesh"], r["level"]): r["noise_reading"]
-                for r in rows if r["metric"] == METRIC and "noise_reading" in r and r["mesh"] != "mean"}
+                for r in rows if r["metric"] == METRIC and "noise_reading" in r and r["mesh"] != "mean"
+                and r.get("passes", 1) == 1 and " -> " not in r["model"]}
     keys = sorted({(mesh, level) for (_, _, mesh, level) in values})
     out = {}
     for mesh, level in keys:

@@ -17,12 +17,15 @@ def _rows():
     rows = []
     for (mesh, level), (low, high, reading) in values.items():
         rows.append({"metric": "validation_raw_deg", "model": LOW[0], "passes": LOW[1], "mesh": mesh, "level": level,
-                     "value": low, "noise_reading": reading})
+                     "value": low, "noise_reading": 0.0})
         rows.append({"metric": "validation_raw_deg", "model": HIGH[0], "passes": HIGH[1], "mesh": mesh, "level": level,
                      "value": high})
-        # Rows of another pass count and the means must not be taken for the draws.
+        # Rows of another pass count and the means must not be taken for the draws, nor the reading
+        # of a second pass (of what the first made of the draw) for the draw's.
         rows.append({"metric": "validation_raw_deg", "model": LOW[0], "passes": 1, "mesh": mesh, "level": level,
-                     "value": 100.0})
+                     "value": 100.0, "noise_reading": reading})
+        rows.append({"metric": "validation_raw_deg", "model": HIGH[0], "passes": 2, "mesh": mesh, "level": level,
+                     "value": 100.0, "noise_reading": 0.0})
     rows.append({"metric": "validation_raw_deg", "model": LOW[0], "passes": LOW[1], "mesh": "mean", "level": "n1",
                  "value": 100.0})
     return rows
@@ -43,7 +46,7 @@ def test_a_file_without_a_model_or_a_reading_is_refused_by_name():
     rows = [r for r in _rows() if not (r["model"] == HIGH[0] and r["mesh"] == "k" and r["level"] == "n3")]
     with pytest.raises(ValueError, match="b/model.msgpack at 1 pass.*k n3"):
         bench_routing.draws_of(rows, LOW, HIGH)
-    unread = [{k: v for k, v in r.items() if k != "noise_reading"} for r in _rows()]
+    unread = [{k: v for k, v in r.items() if k != "noise_reading"} if r["passes"] == 1 else r for r in _rows()]
     with pytest.raises(ValueError, match="no noise reading for"):
         bench_routing.draws_of(unread, LOW, HIGH)
 
