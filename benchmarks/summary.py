@@ -206,7 +206,8 @@ def quality_section() -> list[str]:
                                ("quality_winner_x2", "The crease winner's long run, run twice (network and vertex "
                                                      "update, then the network again)", None),
                                ("quality_winner_x2_without_refinement", "The same without the refinement", None),
-                               ("quality_control_x2", "Its control, run twice", None)):
+                               ("quality_control_x2", "Its control, run twice", None),
+                               ("quality_channel_x2", "The control with the noise channel, run twice", None)):
         result = load(name)
         if not result:
             continue
@@ -636,7 +637,7 @@ def noise_channel_section() -> list[str]:
 
 def routing_quality_section() -> list[str]:
     out = []
-    for name in ("routing_quality_winner_x2_bundled",):
+    for name in ("routing_quality_winner_x2_bundled", "routing_quality_channel_x2_bundled"):
         result = load(name)
         if not result:
             continue
