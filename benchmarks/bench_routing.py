@@ -6,12 +6,12 @@ test set.
     python -m benchmarks.bench_routing --quality LOW_NAME HIGH_NAME [--thresholds T,T,...] [--name NAME]
 
 A research measurement, not in the product. The noise channel's reading
-(:func:`jaxdenoise.noise_level.noise_channel`: about 0.45 / 0.85 / 1.2 at the paper's n1 / n2 /
-n3, near 0 on a clean mesh) picks one model per mesh: ``--low`` where the reading is below the
-threshold, ``--high`` elsewhere. Each routed draw is then exactly one model's output on it, so its
-error is that model's row in a ``bench_validation_levels`` file (``--levels NAME``, which must
-hold both models at those passes and one network with the noise channel, whose rows carry each
-draw's reading); nothing is run again for the draws. ``MODEL`` is a model's label in that file
+(:func:`jaxdenoise.noise_level.noise_channel`: near 0 on a clean mesh, higher the stronger the
+noise; ``bench_noise_channel`` measures it per level) picks one model per mesh: ``--low`` where the
+reading is below the threshold, ``--high`` elsewhere. Each routed draw is then exactly one model's
+output on it, so its error is that model's row in a ``bench_validation_levels`` file (``--levels
+NAME``, which must hold both models at those passes and a network with the noise channel, whose
+first-pass rows carry each draw's reading); nothing is run again for the draws. ``MODEL`` is a model's label in that file
 (its path from the checkout), ``xK`` its passes (default 1). The clean CAD training meshes are
 routed by their own reading, and the routed model's crease error on them is measured here
 (:func:`experiments.evaluation.crease_errors`; two passes through a first stage of the model
@@ -22,8 +22,8 @@ Rows, per threshold: the routed mean per level (``validation_raw_deg``), how man
 
 With ``--quality``, the same routing of the test cases of two ``bench_quality`` results files
 (``LOW_NAME`` below the threshold, ``HIGH_NAME`` elsewhere), which must hold the same cases (the
-same noisy inputs) and one of them each case's ``noise_reading``; each routed case keeps every row of the file it
-was routed to, and the issue's bars are computed again on them
+same noisy inputs), one of them each case's ``noise_reading``; each routed case keeps every row of
+the file it was routed to, and the issue's bars are computed again on them
 (:func:`benchmarks.quality_bars.bars`). Rows, per threshold: each test mesh's and level's mean
 ``angular_error`` with ``routed_low`` draws, then the ``bar_*`` rows.
 
@@ -37,7 +37,6 @@ import json
 import math
 import re
 from collections import defaultdict
-from pathlib import Path
 
 import numpy as np
 
