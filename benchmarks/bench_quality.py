@@ -108,8 +108,11 @@ def main(argv=None) -> int:
         flat = refinement.flat_share(vertices, prepared.faces)
         start_refinement = time.perf_counter()
         vertices = refinement.run(options.refinement, vertices, prepared.faces, adaptive=adaptive)
+        sigma = None  # the input's noise estimate, measured once for the bound and the reading
         if options.noise_bound is not None:  # as denoise does: do no harm
-            vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound)
+            sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces)
+            vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound,
+                                                      sigma=sigma)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))
         seconds = update_seconds + time.perf_counter() - start_refinement
         truth = mesh.face_normals_and_areas(np.asarray(original.vertices), np.asarray(original.faces))[0]
@@ -129,7 +132,7 @@ def main(argv=None) -> int:
             "bilateral_faces_above_10deg": (float(np.mean(classic > 10.0)), "fraction"),
             "flat_share_after_update": (flat, "fraction"),
             # What a noise-channel network reads on this input (bench_routing routes by it).
-            "noise_reading": (noise_level.noise_channel(prepared.vertices, prepared.faces), "n2_noise"),
+            "noise_reading": (noise_level.noise_channel(prepared.vertices, prepared.faces, sigma), "n2_noise"),
         }
         rows.extend({"metric": k, "value": v, "unit": u, **common} for k, (v, u) in values.items())
         print(f"{name:12s} {level} {draw} noisy {values['angular_error_noisy'][0]:6.2f}  raw "
