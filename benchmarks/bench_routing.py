@@ -168,11 +168,17 @@ def main(argv=None) -> int:
     parser.add_argument("--thresholds", type=thresholds, default=thresholds("0.6,0.8,1.0,1.2"))
     parser.add_argument("--name", type=result_name, default="routing")
     args = parser.parse_args(argv)
-    if args.quality:
-        return quality_main(args)
-    if args.low is None or args.high is None:
+    if args.quality and (args.low or args.high):
+        parser.error("--low and --high name models of a --levels file; --quality names its two files")
+    if args.levels and (args.low is None or args.high is None):
         parser.error("--levels needs --low and --high")
-    return levels_main(args)
+    missing = [n for n in (args.quality or [args.levels]) if not (RESULTS / f"{n}.json").is_file()]
+    if missing:
+        parser.error(f"no results file {', '.join(str(RESULTS / f'{n}.json') for n in missing)}")
+    try:
+        return quality_main(args) if args.quality else levels_main(args)
+    except ValueError as error:  # files that cannot be routed: say which and why
+        parser.error(str(error))
 
 
 def quality_main(args) -> int:

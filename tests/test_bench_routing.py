@@ -2,6 +2,7 @@
 levels file that cannot be routed is refused by name."""
 
 import argparse
+import json
 
 import pytest
 
@@ -101,3 +102,23 @@ def test_test_files_with_other_cases_or_draws_or_no_readings_are_refused():
     unread = [r for r in low if r["metric"] != "noise_reading"]
     with pytest.raises(ValueError, match="no noise_reading row"):
         bench_routing.route_cases(unread, unread, 1.0)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--quality", "no_such_file_a", "no_such_file_b"], "no results file"),
+    (["--levels", "no_such_file"], "needs --low and --high"),
+    (["--quality", "a", "b", "--low", "m.msgpack"], "--low and --high name models"),
+    (["--levels", "no_such_file", "--low", "a.msgpack", "--high", "b.msgpack"], "no results file"),
+])
+def test_usage_errors_are_refused_before_any_work(argv, says, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_routing.main(argv)
+    assert stop.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_files_that_cannot_be_routed_are_a_usage_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(bench_routing, "RESULTS", tmp_path)
+    (tmp_path / "levels.json").write_text(json.dumps({"rows": _rows()}))
+    with pytest.raises(SystemExit) as stop:
+        bench_routing.main(["--levels", "levels", "--low", "a/model.msgpack", "--high", "c/model.msgpack"])
+    assert stop.value.code == 2 and "no row of c/model.msgpack" in capsys.readouterr().err
