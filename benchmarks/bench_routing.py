@@ -1,7 +1,7 @@
 """Two models routed by the input's noise reading: on the held-back training meshes, or on the
 test set.
 
-    python -m benchmarks.bench_routing --levels NAME --low MODEL[xK] --high MODEL[xK]
+    python -m benchmarks.bench_routing --levels NAME --low MODEL[xK] --high MODEL[xK] [--after-update]
         [--thresholds T,T,...] [--name NAME]
     python -m benchmarks.bench_routing --quality LOW_NAME HIGH_NAME [--thresholds T,T,...] [--name NAME]
 
@@ -17,8 +17,10 @@ routed by their own reading, and the routed model's crease error on them is meas
 (:func:`experiments.evaluation.crease_errors`; two passes through a first stage of the model
 itself).
 
-Rows, per threshold: the routed mean per level (``validation_raw_deg``), how many draws went to
-``--low`` (``routed_low``), and the clean CAD crease error near and away from creases.
+Rows, per threshold: the routed mean per level (``validation_raw_deg``; with ``--after-update``
+``validation_after_update_deg``, the mesh after each model's vertex update, which is what the
+pipeline keeps and what compares models with one pass against models with two), how many draws
+went to ``--low`` (``routed_low``), and the clean CAD crease error near and away from creases.
 
 With ``--quality``, the same routing of the test cases of two ``bench_quality`` results files
 (``LOW_NAME`` below the threshold, ``HIGH_NAME`` elsewhere), which must hold the same cases (the
@@ -47,6 +49,7 @@ from experiments.configs import get_config
 from jaxdenoise import noise_level, pipeline, training
 
 METRIC = "validation_raw_deg"
+AFTER_UPDATE = "validation_after_update_deg"
 
 
 def model_and_passes(text: str) -> tuple[str, int]:
@@ -70,11 +73,14 @@ def thresholds(text: str) -> list[float]:
     return values
 
 
-def draws_of(rows: list[dict], low: tuple[str, int], high: tuple[str, int]) -> dict[tuple, tuple]:
+def draws_of(rows: list[dict], low: tuple[str, int], high: tuple[str, int],
+             metric: str = METRIC) -> dict[tuple, tuple]:
     """``{(mesh, level): (low value, high value, reading)}`` over the draws of a levels file's
-    ``rows``; a draw missing either model or a reading raises ValueError naming it."""
+    ``rows`` (their ``metric``); a draw missing either model or a reading raises ValueError naming it."""
     values = {(r["model"], r["passes"], r["mesh"], r["level"]): r["value"]
-              for r in rows if r["metric"] == METRIC and r["mesh"] != "mean"}
+              for r in rows if r["metric"] == metric and r["mesh"] != "mean"}
+    if not values:  # a file from before the after-update rows, say
+        raise ValueError(f"the file holds no {metric} rows of any draw")
     # What the channel read on the draw itself: a later pass or stage reads what the first made of it.
     readings = {(r["mesh"], r["level"]): r["noise_reading"]
                 for r in rows if r["metric"] == METRIC and "noise_reading" in r and r["mesh"] != "mean"
@@ -85,7 +91,7 @@ def draws_of(rows: list[dict], low: tuple[str, int], high: tuple[str, int]) -> d
         pair = [values.get((*side, mesh, level)) for side in (low, high)]
         for side, value in zip((low, high), pair):
             if value is None:
-                raise ValueError(f"no row of {side[0]} at {side[1]} pass(es) for {mesh} {level}; the file holds "
+                raise ValueError(f"no row of {side[0]} at {side[1]} pass(es) for {mesh} {level} ({metric}); the file holds "
                                  f"{sorted({(m, p) for (m, p, _, _) in values})}")
         if (mesh, level) not in readings:
             raise ValueError(f"no noise reading for {mesh} {level}: the file holds no network with the noise channel")
@@ -165,11 +171,15 @@ def main(argv=None) -> int:
                         help="two bench_quality results names: below the threshold, and at or above it")
     parser.add_argument("--low", type=model_and_passes, help="with --levels: the model below the threshold")
     parser.add_argument("--high", type=model_and_passes, help="with --levels: the model at or above it")
+    parser.add_argument("--after-update", action="store_true",
+                        help="with --levels: route the errors of the mesh after the vertex update, not the raw normals")
     parser.add_argument("--thresholds", type=thresholds, default=thresholds("0.6,0.8,1.0,1.2"))
     parser.add_argument("--name", type=result_name, default="routing")
     args = parser.parse_args(argv)
     if args.quality and (args.low or args.high):
         parser.error("--low and --high name models of a --levels file; --quality names its two files")
+    if args.quality and args.after_update:
+        parser.error("--after-update routes a --levels file; a --quality file's errors are the mesh's already")
     if args.levels and (args.low is None or args.high is None):
         parser.error("--levels needs --low and --high")
     missing = [n for n in (args.quality or [args.levels]) if not (RESULTS / f"{n}.json").is_file()]
@@ -198,7 +208,8 @@ def quality_main(args) -> int:
 def levels_main(args) -> int:
     """``--levels``: the held-back draws of a bench_validation_levels file, routed, and the clean
     CAD training meshes by their own readings."""
-    draws = draws_of(json.loads((RESULTS / f"{args.levels}.json").read_text())["rows"], args.low, args.high)
+    metric = AFTER_UPDATE if args.after_update else METRIC
+    draws = draws_of(json.loads((RESULTS / f"{args.levels}.json").read_text())["rows"], args.low, args.high, metric)
     root = meshes_or_say_why()
     if root is None:
         return 0
@@ -214,7 +225,7 @@ def levels_main(args) -> int:
     rows = []
     for t in args.thresholds:
         for level, (mean, to_low, n) in sorted(route(draws, t).items()):
-            rows += [{"metric": METRIC, "unit": "deg", "threshold": t, "mesh": "mean", "level": level, "meshes": n,
+            rows += [{"metric": metric, "unit": "deg", "threshold": t, "mesh": "mean", "level": level, "meshes": n,
                       "value": mean},
                      {"metric": "routed_low", "unit": "draws", "threshold": t, "mesh": "all", "level": level,
                       "meshes": n, "value": to_low}]
@@ -224,10 +235,10 @@ def levels_main(args) -> int:
             rows.append({"metric": f"clean_cad_{part}_creases_deg", "unit": "deg", "threshold": t, "mesh": "mean",
                          "meshes": len(values), "value": float(np.mean(values))})
         print(f"threshold {t}:", " ".join(f"{r['level']} {r['value']:.3f}" for r in rows
-                                          if r.get("threshold") == t and r["metric"] == METRIC),
+                                          if r.get("threshold") == t and r["metric"] == metric),
               " ".join(f"{r['metric'].split('_')[2]} creases {r['value']:.2f}" for r in rows
                        if r.get("threshold") == t and r["metric"].startswith("clean_cad")), flush=True)
-    path = write_results(args.name, rows, {"levels": args.levels, "low": list(args.low), "high": list(args.high),
+    path = write_results(args.name, rows, {"levels": args.levels, "metric": metric, "low": list(args.low), "high": list(args.high),
                                            "clean_cad_readings": readings})
     print(f"wrote {path}")
     return 0

@@ -12,6 +12,12 @@ draw first goes through that model and the vertex update (a cascade's second sta
 each model is also scored run again on its own output (network and vertex update, then the network
 once more), up to K passes in all: rows with ``passes`` 1 to K.
 
+Rows ``validation_after_update_deg``: the face normals of the draw after the model's vertex update,
+the mesh the pipeline keeps before its refinement. The raw normals of a second pass are the
+network's view of the first pass's updated mesh, so a pass is weighed against the one before it
+on these rows, not on the raw ones (a network that returns its input exactly gains by the update
+alone on the raw rows).
+
 Rows: the raw normals' mean angle (degrees) against the clean mesh, per model, mesh and level, and
 per model and level over the meshes. Unless ``--no-creases``, also the research arms' crease error
 (:func:`experiments.evaluation.crease_errors`): the raw normals on the clean CAD training meshes
@@ -33,7 +39,7 @@ from benchmarks.common import REPO, meshes_or_say_why, positive_int, result_name
 from benchmarks.quality_bars import model_and_about
 from experiments import evaluation
 from experiments.configs import get_config
-from jaxdenoise import pipeline, training
+from jaxdenoise import mesh, metrics, patches, pipeline, training
 from jaxdenoise.training import cascade, examples
 from jaxdenoise.training.losses import example_error
 
@@ -52,6 +58,25 @@ def score(params, network, meshes, train: training.TrainConfig, in_front: Sequen
         if network.noise_channel:  # the draw's noise reading, the network's last input column
             row["noise_reading"] = float(e.features[0, -1])
         rows.append(row)
+    return rows
+
+
+def after_update(params, network, meshes, train: training.TrainConfig, in_front: Sequence = ()) -> list[dict]:
+    """One row per validation draw of ``meshes`` (the draws of :func:`score`): the face normals'
+    mean angle (degrees) against the clean mesh after the stages ``in_front`` and then this
+    model, each with its vertex update, on the draw's faces (its patch)."""
+    stages = list(in_front) + [(params, network)]
+    rows = []
+    for m, level, noisy, face_ids, _ in examples.validation_draws(meshes, train):
+        ids = np.arange(m.n_faces) if face_ids is None else np.asarray(face_ids)
+        _, sub_faces, vertex_ids = patches.submesh(m.vertices, m.faces, ids)
+        truth = mesh.face_normals_and_areas(m.vertices, m.faces)[0][ids]
+        defined = np.linalg.norm(truth, axis=1) > 0
+        for stage in stages:
+            noisy = cascade.first_stage(noisy, m.faces, face_ids, stage)
+        normals = mesh.face_normals_and_areas(noisy[vertex_ids], sub_faces)[0]
+        value = float(metrics.angular_errors_of_normals(normals, truth)[defined].mean())
+        rows.append({"mesh": m.name, "level": level, "faces": int(len(ids)), "value": value})
     return rows
 
 
@@ -115,6 +140,15 @@ def main(argv=None) -> int:
             for level, values in per_level.items():
                 rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, "passes": passes,
                              "mesh": "mean", "level": level, "meshes": len(values), "value": float(np.mean(values))})
+            updated = defaultdict(list)
+            for row in after_update(params, network, held_back, config.train, front + again):
+                updated[row["level"]].append(row["value"])
+                rows.append({"metric": "validation_after_update_deg", "unit": "deg", **about, "model": label,
+                             "passes": passes, **row})
+            for level, values in updated.items():
+                rows.append({"metric": "validation_after_update_deg", "unit": "deg", **about, "model": label,
+                             "passes": passes, "mesh": "mean", "level": level, "meshes": len(values),
+                             "value": float(np.mean(values))})
             creases = ""
             if cad and in_front is None and passes == 1:  # a later stage sees no clean mesh as such
                 found = crease_rows(params, network, cad)
@@ -122,7 +156,8 @@ def main(argv=None) -> int:
                 creases = " ".join(f"{r['metric'].split('_')[2]} creases {r['value']:.2f}" for r in found
                                    if r["mesh"] == "mean")
             print(shown, " ".join(f"{level} {np.mean(v):.3f}" for level, v in per_level.items()),
-                  f"all {np.mean([x for v in per_level.values() for x in v]):.3f}", creases, flush=True)
+                  f"all {np.mean([x for v in per_level.values() for x in v]):.3f}", creases, "| after the update",
+                  " ".join(f"{level} {np.mean(v):.3f}" for level, v in updated.items()), flush=True)
     path = write_results(args.name, rows, {"meshes": sorted(m.name for m in held_back)})
     print(f"wrote {path}")
     return 0

@@ -539,26 +539,37 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_research_control", "The crease winner's long run and its control "
                                                                "without the channel and the blend-only head"),
                         ("validation_levels_research_channel", "The control with the noise channel, against the "
-                                                               "crease winner and the control")):
+                                                               "crease winner and the control"),
+                        ("validation_levels_after_update", "Raw normals and the mesh after the vertex update, "
+                                                           "by level"),
+                        ("validation_levels_bundled_then_channel", "Channel networks behind the bundled model, "
+                                                                   "by level")):
         result = load(name)
         if not result:
             continue
         means = [r for r in result["rows"] if r["mesh"] == "mean" and r["metric"] == "validation_raw_deg"]
+        updated = [r for r in result["rows"] if r["mesh"] == "mean" and r["metric"] == "validation_after_update_deg"]
         creases = [r for r in result["rows"] if r["mesh"] == "mean" and r["metric"].startswith("clean_cad_")]
         levels = list(dict.fromkeys(r["level"] for r in means))
         parts = [("near", "clean CAD near creases"), ("away", "away")] if creases else []
+        after = levels if updated else []
         body = [[model] + [f"{value([r for r in means if _passes_label(r) == model], level=level):.3f}"
                            for level in levels]
+                + [f"{value([r for r in updated if _passes_label(r) == model], level=level):.3f}" for level in after]
                 + [f"{value(creases, model=model, metric=f'clean_cad_{part}_creases_deg'):.2f}" for part, _ in parts]
                 for model in dict.fromkeys(_passes_label(r) for r in means)]
         note = (" Then the raw normals on the clean CAD training meshes themselves, next to creases and away "
                 "from them, as the research arms score them (degrees)." if creases else "")
         if any(r.get("passes", 1) > 1 for r in means):
             note += " `B xK`: B run K times, each pass on what the last one and the vertex update left."
+        if updated:
+            note += (" Columns `after update`: the draw's face normals after the model's vertex update, the mesh "
+                     "the pipeline keeps before its refinement (what compares one pass with two).")
         out += section(title, name, result,
                        f"The raw normals' mean angle (degrees) on the draws training validates on "
                        f"({', '.join(result.get('meshes', []))}), per level; `A -> B`: B on what A and the vertex "
-                       f"update made of each draw.{note}") + table(["model"] + levels + [h for _, h in parts], body) + [""]
+                       f"update made of each draw.{note}") + table(
+            ["model"] + levels + [f"{level} after update" for level in after] + [h for _, h in parts], body) + [""]
     return out
 
 
@@ -653,21 +664,25 @@ def routing_quality_section() -> list[str]:
     return out
 
 
-def routing_section() -> list[str]:
-    result = load("routing")
+def routing_section(name: str = "routing") -> list[str]:
+    result = load(name)
     if not result:
         return []
     rows = result["rows"]
-    levels = list(dict.fromkeys(r["level"] for r in rows if r["metric"] == "validation_raw_deg"))
-    body = [[f"{t:g}"] + [f"{value(rows, metric='validation_raw_deg', threshold=t, level=level):.3f} "
+    metric = result.get("metric", "validation_raw_deg")  # files from before --after-update hold raw normals
+    levels = list(dict.fromkeys(r["level"] for r in rows if r["metric"] == metric))
+    body = [[f"{t:g}"] + [f"{value(rows, metric=metric, threshold=t, level=level):.3f} "
                           f"({value(rows, metric='routed_low', threshold=t, level=level):.0f} low)" for level in levels]
             + [f"{value(rows, metric=f'clean_cad_{part}_creases_deg', threshold=t):.2f}" for part in ("near", "away")]
             for t in dict.fromkeys(r["threshold"] for r in rows)]
     low, high = (f"{m} x{k}" for m, k in (result["low"], result["high"]))
-    return section("Two models routed by the noise reading", "routing", result,
+    scored = ("the mean angle of the face normals after each model's vertex update" if metric != "validation_raw_deg"
+              else "the raw normals' mean angle")
+    title = "Two models routed by the noise reading" + (", after the update" if name != "routing" else "")
+    return section(title, name, result,
                    f"Each held-back draw of `{result['levels']}` goes to {low} where the noise channel reads below "
-                   f"the threshold and to {high} elsewhere (how many went low in brackets); the raw normals' "
-                   "mean angle per level (degrees), then the routed model's on the clean CAD training meshes, "
+                   f"the threshold and to {high} elsewhere (how many went low in brackets); {scored} "
+                   "per level (degrees), then the routed model's on the clean CAD training meshes, "
                    "next to creases and away.") + table(
         ["threshold"] + levels + ["clean CAD near creases", "away"], body)
 
@@ -679,7 +694,8 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             lambda: clean_input_section("clean_input_research_20k"),
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
-            validation_levels_section, routing_section, routing_quality_section, blend_bases_section, noise_channel_section, scans_gt_section)
+            validation_levels_section, routing_section, lambda: routing_section("routing_after_update"),
+            routing_quality_section, blend_bases_section, noise_channel_section, scans_gt_section)
 
 
 def render() -> str:

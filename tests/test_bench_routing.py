@@ -43,6 +43,16 @@ def test_routing_takes_the_low_model_below_the_threshold_and_the_high_one_elsewh
     assert bench_routing.route(draws, 0.5)["n1"] == (3.0, 1, 2)
 
 
+def test_after_the_update_the_draws_take_those_rows_and_keep_the_first_pass_reading():
+    # The after-update rows carry no reading: the draw's reading is still its first-pass raw row's.
+    after = [{**{k: v for k, v in r.items() if k != "noise_reading"}, "metric": bench_routing.AFTER_UPDATE,
+              "value": r["value"] + 0.5} for r in _rows()]
+    draws = bench_routing.draws_of(_rows() + after, LOW, HIGH, bench_routing.AFTER_UPDATE)
+    assert draws["k", "n3"] == (8.5, 4.5, 0.9)
+    with pytest.raises(ValueError, match="validation_after_update_deg"):
+        bench_routing.draws_of(_rows(), LOW, HIGH, bench_routing.AFTER_UPDATE)
+
+
 def test_a_file_without_a_model_or_a_reading_is_refused_by_name():
     rows = [r for r in _rows() if not (r["model"] == HIGH[0] and r["mesh"] == "k" and r["level"] == "n3")]
     with pytest.raises(ValueError, match="b/model.msgpack at 1 pass.*k n3"):
@@ -108,6 +118,7 @@ def test_test_files_with_other_cases_or_draws_or_no_readings_are_refused():
     (["--quality", "no_such_file_a", "no_such_file_b"], "no results file"),
     (["--levels", "no_such_file"], "needs --low and --high"),
     (["--quality", "a", "b", "--low", "m.msgpack"], "--low and --high name models"),
+    (["--quality", "a", "b", "--after-update"], "--after-update routes a --levels file"),
     (["--levels", "no_such_file", "--low", "a.msgpack", "--high", "b.msgpack"], "no results file"),
 ])
 def test_usage_errors_are_refused_before_any_work(argv, says, capsys):

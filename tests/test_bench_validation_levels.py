@@ -50,3 +50,24 @@ def test_passes_must_be_a_whole_number_of_at_least_one(text, capsys):
     with pytest.raises(SystemExit) as stop:
         bench_validation_levels.main(["--passes", text])
     assert stop.value.code == 2 and "--passes" in capsys.readouterr().err
+
+
+def test_after_the_update_a_network_that_returns_its_input_leaves_the_draw_as_it_is_and_a_filter_moves_it():
+    from jaxdenoise import training
+
+    meshes = _meshes()
+    train = training.TrainConfig(levels=("n1", "n3"))
+    identity = SMALL.replace(head_output="blend")
+    params = unet.init_params(jax.random.key(0), identity)
+    raw = bench_validation_levels.score(params, identity, meshes, train)
+    once = bench_validation_levels.after_update(params, identity, meshes, train)
+    twice = bench_validation_levels.after_update(params, identity, meshes, train, [(params, identity)])
+    assert [(r["mesh"], r["level"]) for r in once] == [(r["mesh"], r["level"]) for r in raw]
+    # The vertex update towards a mesh's own normals moves nothing: the noisy draw's error, three ways.
+    for r, o, t in zip(raw, once, twice):
+        assert r["value"] > 1.0  # the draws are noisy
+        assert o["value"] == pytest.approx(r["value"], abs=1e-3)
+        assert t["value"] == pytest.approx(r["value"], abs=1e-3)
+    fresh = unet.init_params(jax.random.key(0), SMALL)
+    moved = bench_validation_levels.after_update(fresh, SMALL, meshes, train)
+    assert max(abs(m["value"] - r["value"]) for m, r in zip(moved, raw)) > 0.5
