@@ -39,7 +39,7 @@ from benchmarks.common import REPO, meshes_or_say_why, positive_int, result_name
 from benchmarks.quality_bars import model_and_about
 from experiments import evaluation
 from experiments.configs import get_config
-from jaxdenoise import mesh, metrics, patches, pipeline, training
+from jaxdenoise import pipeline, training
 from jaxdenoise.training import cascade, examples
 from jaxdenoise.training.losses import example_error
 
@@ -68,15 +68,10 @@ def after_update(params, network, meshes, train: training.TrainConfig, in_front:
     stages = list(in_front) + [(params, network)]
     rows = []
     for m, level, noisy, face_ids, _ in examples.validation_draws(meshes, train):
-        ids = np.arange(m.n_faces) if face_ids is None else np.asarray(face_ids)
-        _, sub_faces, vertex_ids = patches.submesh(m.vertices, m.faces, ids)
-        truth = mesh.face_normals_and_areas(m.vertices, m.faces)[0][ids]
-        defined = np.linalg.norm(truth, axis=1) > 0
         for stage in stages:
             noisy = cascade.first_stage(noisy, m.faces, face_ids, stage)
-        normals = mesh.face_normals_and_areas(noisy[vertex_ids], sub_faces)[0]
-        value = float(metrics.angular_errors_of_normals(normals, truth)[defined].mean())
-        rows.append({"mesh": m.name, "level": level, "faces": int(len(ids)), "value": value})
+        value, faces = evaluation.draw_error(m, face_ids, noisy)
+        rows.append({"mesh": m.name, "level": level, "faces": faces, "value": value})
     return rows
 
 

@@ -22,7 +22,7 @@ from typing import Sequence
 import numpy as np
 import trimesh
 
-from jaxdenoise import baselines, metrics, mesh, noise, pipeline, refinement, unet, vertex_update
+from jaxdenoise import baselines, metrics, mesh, noise, patches, pipeline, refinement, unet, vertex_update
 from jaxdenoise.facet_graph import facet_graph
 from jaxdenoise.training import TrainingMesh, cascade
 
@@ -196,6 +196,19 @@ def crease_errors(params, network: unet.UNetConfig, meshes: Sequence[TrainingMes
         out[m.name] = {"near": part(near & defined), "away": part(~near & defined), "faces": m.n_faces,
                        "crease_faces": int((near & defined).sum())}
     return out
+
+
+def draw_error(m: TrainingMesh, face_ids, vertices: np.ndarray) -> tuple[float, int]:
+    """``(degrees, faces)``: the mean angle between the face normals of ``vertices`` (positions of
+    every vertex of ``m``) and the clean mesh's, over a validation draw's faces (``face_ids``, every
+    face when None) whose clean normal is defined: how far a pipeline's mesh is from the truth
+    where the draw was cut."""
+    ids = np.arange(m.n_faces) if face_ids is None else np.asarray(face_ids)
+    _, sub_faces, vertex_ids = patches.submesh(m.vertices, m.faces, ids)
+    truth = mesh.face_normals_and_areas(m.vertices, m.faces)[0][ids]
+    defined = np.linalg.norm(truth, axis=1) > 0
+    normals = mesh.face_normals_and_areas(np.asarray(vertices)[vertex_ids], sub_faces)[0]
+    return float(metrics.angular_errors_of_normals(normals, truth)[defined].mean()), int(len(ids))
 
 
 def crease_part_values(creases: dict, key: str) -> list[float]:

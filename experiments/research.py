@@ -40,7 +40,7 @@ from experiments import evaluation
 from experiments.configs import ExperimentConfig, bundled, get_config, override_all, validate
 import numpy as np
 
-from jaxdenoise import mesh, metrics, patches, pipeline, refinement, training, weights
+from jaxdenoise import patches, pipeline, refinement, training, weights
 from jaxdenoise.training import cascade, examples
 
 REPO = Path(__file__).resolve().parent.parent
@@ -328,20 +328,19 @@ def cascade_rows(arm: Arm, config: training.TrainConfig, held_back, first, secon
     for m, level, noisy, face_ids, _ in examples.validation_draws(held_back, config):
         ids = np.arange(m.n_faces) if face_ids is None else np.asarray(face_ids)
         _, sub_faces, vertex_ids = patches.submesh(m.vertices, m.faces, ids)
-        truth = mesh.face_normals_and_areas(m.vertices, m.faces)[0][ids]
-        defined = np.linalg.norm(truth, axis=1) > 0
         after_first = cascade.first_stage(noisy, m.faces, face_ids, first)
+        refined = after_first.copy()
+        refined[vertex_ids] = refinement.run("adaptive", after_first[vertex_ids], sub_faces)
         results = {
-            "first stage": after_first[vertex_ids],
-            "first stage + adaptive refinement": refinement.run("adaptive", after_first[vertex_ids], sub_faces),
-            "first stage + second stage": cascade.first_stage(after_first, m.faces, face_ids, second)[vertex_ids],
+            "first stage": after_first,
+            "first stage + adaptive refinement": refined,
+            "first stage + second stage": cascade.first_stage(after_first, m.faces, face_ids, second),
         }
         for name, vertices in results.items():
-            normals = mesh.face_normals_and_areas(vertices, sub_faces)[0]
-            value = float(metrics.angular_errors_of_normals(normals, truth)[defined].mean())
+            value, faces = evaluation.draw_error(m, face_ids, vertices)
             errors[name].append(value)
             rows.append({"metric": "validation_after_update_deg", "value": value, "unit": "deg", "pipeline": name,
-                         "mesh": m.name, "level": level, "faces": int(len(ids)), **common})
+                         "mesh": m.name, "level": level, "faces": faces, **common})
     for name, values in errors.items():
         mean = float(np.mean(values))
         print(f"  {name}: {mean:.2f} deg after the vertex update", file=stream or sys.stdout, flush=True)
