@@ -207,7 +207,10 @@ def quality_section() -> list[str]:
                                                      "update, then the network again)", None),
                                ("quality_winner_x2_without_refinement", "The same without the refinement", None),
                                ("quality_control_x2", "Its control, run twice", None),
-                               ("quality_channel_x2", "The control with the noise channel, run twice", None)):
+                               ("quality_channel_x2", "The control with the noise channel, run twice", None),
+                               ("quality_channel", "The control with the noise channel, once", None),
+                               ("quality_channel_tuned", "The same with the adaptive refinement chosen for it",
+                                None)):
         result = load(name)
         if not result:
             continue
