@@ -89,6 +89,9 @@ _LONG_RUN = {"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "va
 _STAGE_FROM_20K = {"clean_fraction": 1 / 6, "steps": 2_000, "schedule": "cosine", "learning_rate": 3e-4,
                    "validation_every": 500, "example_seed": 1,
                    "init_from": "experiments/checkpoints/research/blend_only_clean_noise_20k/model.msgpack"}
+# A 1,000-step stage of the channel network (blend_clean_noise_20k) on the lineage's restart.
+_STAGE_FROM_CHANNEL = {**_STAGE_FROM_20K, "steps": 1_000, "validation_every": 250,
+                       "init_from": "experiments/checkpoints/research/blend_clean_noise_20k/model.msgpack"}
 
 
 # Ordered by what each is expected to tell: the queue runs them in this order.
@@ -202,6 +205,19 @@ ARMS = (
     Arm("blend_clean_noise_20k", "blend_clean_noise for 20,000 steps on the long runs' schedule (cosine from 1e-3 "
         "to 1e-5, validated every 1,000 steps): blend_clean_20k with the noise channel, the crease winner's long run "
         "without its blend-only head", network=_BLEND_NOISE, train=_LONG_RUN),
+    # Scored on the mesh after the vertex update (what the pipeline keeps), the channel network is
+    # behind the bundled model at n2 and n3 (validation_levels_after_update.json); the angle loss
+    # scores raw normals, and the paper's Chamfer loss through the update (6.4) lowered the mesh's
+    # angular error of the unregistered experiment's model too (4.59 against 4.71 degrees). A
+    # stage of each loss from the channel network, on the same examples:
+    Arm("blend_clean_noise_20k_stage", "blend_clean_noise_20k's parameters trained 1,000 steps more on new examples, "
+        "the rate restarted at 3e-4 and cosine-decayed (the angle loss): the Chamfer stage's control",
+        network=_BLEND_NOISE, train=_STAGE_FROM_CHANNEL),
+    Arm("blend_clean_noise_20k_chamfer", "blend_clean_noise_20k_stage with the loss on the mesh that 15 iterations "
+        "of the vertex update build from the normals: the Chamfer distance to the example's clean vertices "
+        "(paper 6.4, no correspondence used), backpropagated through the update",
+        network=_BLEND_NOISE, train={**_STAGE_FROM_CHANNEL, "loss": "chamfer", "chamfer_target": "vertices",
+                                     "vertex_iterations": 15}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
@@ -261,18 +277,21 @@ def cad_meshes(meshes) -> list:
     return [m for m in meshes if m.category == "cad"]
 
 
-def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int) -> list[dict]:
+def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int,
+             unregistered: bool = False) -> list[dict]:
     """The arm's rows: validation by step, training loss per window, the crease error per mesh and
-    on average, the wall time."""
+    on average, the wall time. ``unregistered``: the arm's loss is a Chamfer distance."""
     common = {"arm": arm.name, "changed": arm.changed}
-    rows = [{"metric": "validation_deg", "value": h["validation"], "unit": "deg", "step": h["step"], **common}
+    # A Chamfer arm validates by its loss, in units of the bounding-box diagonal.
+    metric, unit = ("validation_chamfer", "bbox_diagonal") if unregistered else ("validation_deg", "deg")
+    rows = [{"metric": metric, "value": h["validation"], "unit": unit, "step": h["step"], **common}
             for h in history if "validation" in h]
     window = VALIDATE_EVERY
     for end in range(window, steps + 1, window):
         losses = [h["loss"] for h in history if end - window < h["step"] <= end]
         if losses:
-            rows.append({"metric": "train_loss_deg", "value": sum(losses) / len(losses), "unit": "deg", "step": end,
-                         "window": window, **common})
+            rows.append({"metric": "train_loss_chamfer" if unregistered else "train_loss_deg",
+                         "value": sum(losses) / len(losses), "unit": unit, "step": end, "window": window, **common})
     for name, errors in creases.items():
         # A mesh with no face next to a crease has no crease error: None, which JSON can hold.
         rows.append({"metric": "crease_error_clean_cad_deg",
@@ -346,6 +365,29 @@ def cascade_rows(arm: Arm, config: training.TrainConfig, held_back, first, secon
         print(f"  {name}: {mean:.2f} deg after the vertex update", file=stream or sys.stdout, flush=True)
         rows.append({"metric": "validation_after_update_deg", "value": mean, "unit": "deg", "pipeline": name,
                      "mesh": "mean", "examples": len(values), **common})
+    return rows
+
+
+def after_update_rows(arm: Arm, config: training.TrainConfig, held_back, model, stream=None) -> list[dict]:
+    """The face normals' error (degrees, against the clean mesh) on the validation draws after the
+    model's network and vertex update, the mesh the pipeline keeps before its refinement: per mesh
+    and level, then per level, then over every draw (what compares an angle arm with a Chamfer one)."""
+    common = {"arm": arm.name, "changed": arm.changed, "pipeline": "model"}
+    rows, by_level = [], {}
+    for m, level, noisy, face_ids, _ in examples.validation_draws(held_back, config):
+        value, faces = evaluation.draw_error(m, face_ids, cascade.first_stage(noisy, m.faces, face_ids, model))
+        by_level.setdefault(level, []).append(value)
+        rows.append({"metric": "validation_after_update_deg", "value": value, "unit": "deg", "mesh": m.name,
+                     "level": level, "faces": faces, **common})
+    for level, values in by_level.items():
+        rows.append({"metric": "validation_after_update_deg", "value": float(np.mean(values)), "unit": "deg",
+                     "mesh": "mean", "level": level, "examples": len(values), **common})
+    every = [v for values in by_level.values() for v in values]
+    if every:
+        rows.append({"metric": "validation_after_update_deg", "value": float(np.mean(every)), "unit": "deg",
+                     "mesh": "mean", "level": "all", "examples": len(every), **common})
+        print("  after the vertex update: " + " ".join(f"{level} {np.mean(v):.2f}" for level, v in by_level.items()),
+              file=stream or sys.stdout, flush=True)
     return rows
 
 
@@ -429,10 +471,13 @@ def run_arm(arm: Arm, base: ExperimentConfig, root: Path, stream=None) -> list[d
     for name, errors in creases.items():
         print(f"  clean {name}: near creases {errors['near']:.2f} deg, away {errors['away']:.2f}", file=stream,
               flush=True)
-    rows = arm_rows(arm, result.history, creases, sum(s["wall_s"] for s in sessions), result.state.step)
+    rows = arm_rows(arm, result.history, creases, sum(s["wall_s"] for s in sessions), result.state.step,
+                    config.train.unregistered)
     rows += crease_step_rows(arm, by_step, result.state.step)
     if first is not None:
         rows += cascade_rows(arm, config.train, held_back, first, (result.params, config.train.network), stream)
+    else:
+        rows += after_update_rows(arm, config.train, held_back, (result.params, config.train.network), stream)
     record(results_path(root), rows, arm.name, training.config_to_dict(base))
     return rows
 

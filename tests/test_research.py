@@ -61,6 +61,11 @@ def test_two_arms_run_write_their_rows_and_a_rerun_continues(tmp_path):
         assert [r["step"] for r in mine if r["metric"] == "validation_deg"] == [2]
         assert any(r["metric"] == "crease_error_clean_cad_deg" and r["mesh"] == "mean" for r in mine)
         assert all(r["changed"] == research.arm_named(arm).changed for r in mine)
+        # The mesh after the vertex update, per draw, then per level and over every draw.
+        after = [r for r in mine if r["metric"] == "validation_after_update_deg"]
+        draws = [r["value"] for r in after if r["mesh"] != "mean"]
+        (every,) = [r["value"] for r in after if r["mesh"] == "mean" and r["level"] == "all"]
+        assert draws and all(0 < v < 90 for v in draws) and np.isclose(every, np.mean(draws))
         folder = tmp_path / "experiments" / "checkpoints" / "research" / arm
         assert {"checkpoint.msgpack", "model.msgpack", "history.json", "run.json"} <= {p.name for p in folder.iterdir()}
     out = io.StringIO()
@@ -142,3 +147,13 @@ def test_an_arm_on_a_decaying_rate_is_scored_at_every_check_of_one_run(tmp_path)
     rows = research.run_arm(arm, base, tmp_path, stream=out)
     assert "resuming" not in out.getvalue()
     assert [r["step"] for r in rows if r["metric"] == "crease_error_by_step_deg"] == [2, 4]
+
+
+def test_a_chamfer_arm_validates_by_its_loss_and_is_scored_after_the_update_in_degrees(tmp_path):
+    arm = research.Arm("chamfer", "the Chamfer loss", train={"steps": 2, "loss": "chamfer",
+                                                            "chamfer_target": "vertices", "vertex_iterations": 3})
+    rows = research.run_arm(arm, get_config("test"), tmp_path, stream=io.StringIO())
+    validation = [r for r in rows if r["metric"].startswith("validation_") and "after" not in r["metric"]]
+    assert validation and {(r["metric"], r["unit"]) for r in validation} == {("validation_chamfer", "bbox_diagonal")}
+    after = [r for r in rows if r["metric"] == "validation_after_update_deg" and r["mesh"] == "mean"]
+    assert after and all(r["unit"] == "deg" and 0 < r["value"] < 90 for r in after)
