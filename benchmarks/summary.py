@@ -210,7 +210,9 @@ def quality_section() -> list[str]:
                                ("quality_channel_x2", "The control with the noise channel, run twice", None),
                                ("quality_channel", "The control with the noise channel, once", None),
                                ("quality_channel_tuned", "The same with the adaptive refinement chosen for it",
-                                None)):
+                                None),
+                               ("quality_channel_without_refinement",
+                                "The control with the noise channel, once, without the refinement", None)):
         result = load(name)
         if not result:
             continue
@@ -292,9 +294,12 @@ def refinement_section(name: str = "refinement_train", shown: int = 5,
 
 
 def candidate_refinement_section() -> list[str]:
-    return refinement_section("refinement_train_stage_clean",
-                              title="The refinement chosen the same way for a candidate (stage_clean)",
-                              adaptive_is="as chosen for that model")
+    out = []
+    for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
+                            ("refinement_train_channel", "the control with the noise channel")):
+        out += refinement_section(name, title=f"The refinement chosen the same way for a candidate ({candidate})",
+                                  adaptive_is="as chosen for that model")
+    return out
 
 
 def scans_section() -> list[str]:
