@@ -57,8 +57,10 @@ def section(title: str, name: str, result: dict, what: str) -> list[str]:
 
 
 def table(head: list[str], rows: list[list]) -> list[str]:
+    # A "|" inside a cell (|n_i - n_j| in an arm's description) would end the cell: escaped.
+    cell = lambda c: str(c).replace("|", "\\|")  # noqa: E731
     return (["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-            + ["| " + " | ".join(str(c) for c in row) + " |" for row in rows] + [""])
+            + ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows] + [""])
 
 
 def pick(rows: list[dict], **match) -> list[dict]:
@@ -499,24 +501,33 @@ def research_section() -> list[str]:
     for arm in dict.fromkeys(r["arm"] for r in rows):
         mine = pick(rows, arm=arm)
         validation = sorted((r["step"], r["value"]) for r in pick(mine, metric="validation_deg"))
+        chamfer = sorted((r["step"], r["value"] * 1e3) for r in pick(mine, metric="validation_chamfer"))
+        after = {r["level"]: r["value"] for r in pick(mine, metric="validation_after_update_deg", mesh="mean",
+                                                        pipeline="model")}
         crease = pick(mine, metric="crease_error_clean_cad_deg", mesh="mean")
         away = pick(mine, metric="clean_cad_away_from_creases_deg", mesh="mean")
         wall = pick(mine, metric="wall_s")
         by_step = sorted((r["step"], r["value"]) for r in pick(mine, metric="crease_error_by_step_deg"))
         late = pick(mine, metric="crease_error_late_mean_deg")
-        body.append([arm, mine[0]["changed"], validation[-1][0] if validation else "",
-                     " / ".join(f"{v:.2f}" for _, v in validation),
+        checks = validation or chamfer
+        body.append([arm, mine[0]["changed"], checks[-1][0] if checks else "",
+                     " / ".join(f"{v:.2f}" for _, v in validation)
+                     or " / ".join(f"{v:.3f}" for _, v in chamfer) + " (Chamfer, 1e-3 diagonal)",
+                     " / ".join(f"{after[level]:.2f}" for level in ("n1", "n2", "n3", "all") if level in after),
                      f"{crease[0]['value']:.2f}" if crease else "", f"{away[0]['value']:.2f}" if away else "",
                      " / ".join(f"{v:.1f}" for _, v in by_step) if by_step else "not scored",
                      f"{late[0]['value']:.2f}" if late else "", f"{wall[0]['value'] / 60:.0f}" if wall else ""])
     return section("Issue 26's research arms", "research", result,
                    "Short runs from scratch (`python -m experiments.research`); an arm that changes the network "
                    "sees the examples and loss faces of the reference arm, in its order. Validation (degrees) on the held-back training meshes at "
-                   "each check, then the raw normals' error on the clean CAD training meshes next to a crease "
+                   "each check (a Chamfer arm's by its loss), the mesh after the vertex update at the end "
+                   "(n1 / n2 / n3 / all, degrees; arms run since that was scored), "
+                   "then the raw normals' error on the clean CAD training meshes next to a crease "
                    "(over 30 degrees) and away from one, at the last step, at every check (arms run since "
                    "that was scored) and on average over the second half of the run. Per mesh, and the training "
                    "loss per 250 steps, in the file.") + table(
-        ["arm", "what changed", "steps", "validation by check", "clean CAD, creases", "clean CAD, away",
+        ["arm", "what changed", "steps", "validation by check", "after the update", "clean CAD, creases",
+         "clean CAD, away",
          "creases by check", "creases, second half", "wall (min)"], body)
 
 
