@@ -562,7 +562,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_after_update", "Raw normals and the mesh after the vertex update, "
                                                            "by level"),
                         ("validation_levels_bundled_then_channel", "Channel networks behind the bundled model, "
-                                                                   "by level")):
+                                                                   "by level"),
+                        ("validation_levels_chamfer", "A Chamfer stage from the channel network against an "
+                                                      "angle stage, by level")):
         result = load(name)
         if not result:
             continue
