@@ -564,7 +564,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_bundled_then_channel", "Channel networks behind the bundled model, "
                                                                    "by level"),
                         ("validation_levels_chamfer", "A Chamfer stage from the channel network against an "
-                                                      "angle stage, by level")):
+                                                      "angle stage, by level"),
+                        ("validation_levels_stage_chamfer", "A Chamfer stage from the bundled model against "
+                                                            "angle stages, by level")):
         result = load(name)
         if not result:
             continue
