@@ -218,6 +218,11 @@ ARMS = (
         "(paper 6.4, no correspondence used), backpropagated through the update",
         network=_BLEND_NOISE, train={**_STAGE_FROM_CHANNEL, "loss": "chamfer", "chamfer_target": "vertices",
                                      "vertex_iterations": 15}),
+    # Neither loss takes the 5,000-face family past the bundled model at n2-n3 after the update;
+    # the bundled lineage trained on 20,000-face patches. The channel network's long run on them
+    # (about four times the cost per step here: a run over several sessions, resumed exactly):
+    Arm("blend_clean_noise_20k_big", "blend_clean_noise_20k on 20,000-face patches (the bundled lineage's), the "
+        "same 2,000 loss faces and schedule", network=_BLEND_NOISE, train={**_LONG_RUN, "patch_faces": 20_000}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
