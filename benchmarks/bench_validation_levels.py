@@ -61,18 +61,16 @@ def score(params, network, meshes, train: training.TrainConfig, in_front: Sequen
     return rows
 
 
-def after_update(params, network, meshes, train: training.TrainConfig, in_front: Sequence = ()) -> list[dict]:
-    """One row per validation draw of ``meshes`` (the draws of :func:`score`): the face normals'
-    mean angle (degrees) against the clean mesh after the stages ``in_front`` and then this
-    model, each with its vertex update, on the draw's faces (its patch)."""
-    stages = list(in_front) + [(params, network)]
-    rows = []
-    for m, level, noisy, face_ids, _ in examples.validation_draws(meshes, train):
-        for stage in stages:
-            noisy = cascade.first_stage(noisy, m.faces, face_ids, stage)
-        value, faces = evaluation.draw_error(m, face_ids, noisy)
-        rows.append({"mesh": m.name, "level": level, "faces": faces, "value": value})
-    return rows
+def after_update(params, network, meshes, train: training.TrainConfig, in_front: Sequence = (),
+                 passes: int = 1) -> list[dict]:
+    """One row per validation draw of ``meshes`` (the draws of :func:`score`) and pass 1 to
+    ``passes``: the face normals' mean angle (degrees) against the clean mesh after the stages
+    ``in_front`` and then this model that many times, each with its vertex update, on the draw's
+    faces (its patch). Each draw's chain of stages runs once for all the passes."""
+    stages = list(in_front) + [(params, network)] * passes
+    return [{"mesh": d["mesh"], "level": d["level"], "faces": d["faces"], "passes": k,
+             "value": d["values"][len(in_front) + k - 1]}
+            for d in evaluation.errors_after_stages(meshes, train, stages) for k in range(1, passes + 1)]
 
 
 def crease_rows(params, network, meshes) -> list[dict]:
@@ -124,6 +122,7 @@ def main(argv=None) -> int:
         if in_front is not None:
             label = f"{in_front} -> {label}"
         front = [] if in_front is None else [cascade.load_stage(in_front)]
+        after = after_update(params, network, held_back, config.train, front, args.passes)
         for passes in range(1, args.passes + 1):
             per_level = defaultdict(list)
             again = [(params, network)] * (passes - 1)
@@ -136,10 +135,9 @@ def main(argv=None) -> int:
                 rows.append({"metric": "validation_raw_deg", "unit": "deg", **about, "model": label, "passes": passes,
                              "mesh": "mean", "level": level, "meshes": len(values), "value": float(np.mean(values))})
             updated = defaultdict(list)
-            for row in after_update(params, network, held_back, config.train, front + again):
+            for row in (r for r in after if r["passes"] == passes):
                 updated[row["level"]].append(row["value"])
-                rows.append({"metric": "validation_after_update_deg", "unit": "deg", **about, "model": label,
-                             "passes": passes, **row})
+                rows.append({"metric": "validation_after_update_deg", "unit": "deg", **about, "model": label, **row})
             for level, values in updated.items():
                 rows.append({"metric": "validation_after_update_deg", "unit": "deg", **about, "model": label,
                              "passes": passes, "mesh": "mean", "level": level, "meshes": len(values),

@@ -24,7 +24,7 @@ import trimesh
 
 from jaxdenoise import baselines, metrics, mesh, noise, patches, pipeline, refinement, unet, vertex_update
 from jaxdenoise.facet_graph import facet_graph
-from jaxdenoise.training import TrainingMesh, cascade
+from jaxdenoise.training import TrainingMesh, cascade, examples
 
 # A few points per baseline, around the documented grids' best values on the shared training
 # meshes, so that tuning takes seconds in the CPU-sized run ("full" uses each baseline's grid).
@@ -209,6 +209,23 @@ def draw_error(m: TrainingMesh, face_ids, vertices: np.ndarray) -> tuple[float, 
     defined = np.linalg.norm(truth, axis=1) > 0
     normals = mesh.face_normals_and_areas(np.asarray(vertices)[vertex_ids], sub_faces)[0]
     return float(metrics.angular_errors_of_normals(normals, truth)[defined].mean()), int(len(ids))
+
+
+def errors_after_stages(meshes: Sequence[TrainingMesh], config, stages: Sequence) -> list[dict]:
+    """Per validation draw of ``meshes`` (:func:`jaxdenoise.training.examples.validation_draws` of
+    the training config ``config``): ``{"mesh", "level", "faces", "values"}``, ``values[k]`` the
+    draw's :func:`draw_error` after ``stages[0]`` to ``stages[k]`` in turn, each a ``(params,
+    network)`` pair with its vertex update (:func:`jaxdenoise.training.cascade.first_stage`). One
+    chain per draw, so scoring K passes of a model costs K stages, not K(K+1)/2."""
+    out = []
+    for m, level, vertices, face_ids, _ in examples.validation_draws(meshes, config):
+        values, faces = [], 0
+        for stage in stages:
+            vertices = cascade.first_stage(vertices, m.faces, face_ids, stage)
+            value, faces = draw_error(m, face_ids, vertices)
+            values.append(value)
+        out.append({"mesh": m.name, "level": level, "faces": faces, "values": values})
+    return out
 
 
 def crease_part_values(creases: dict, key: str) -> list[float]:

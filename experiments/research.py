@@ -379,11 +379,11 @@ def after_update_rows(arm: Arm, config: training.TrainConfig, held_back, model, 
     and level, then per level, then over every draw (what compares an angle arm with a Chamfer one)."""
     common = {"arm": arm.name, "changed": arm.changed, "pipeline": "model"}
     rows, by_level = [], {}
-    for m, level, noisy, face_ids, _ in examples.validation_draws(held_back, config):
-        value, faces = evaluation.draw_error(m, face_ids, cascade.first_stage(noisy, m.faces, face_ids, model))
-        by_level.setdefault(level, []).append(value)
-        rows.append({"metric": "validation_after_update_deg", "value": value, "unit": "deg", "mesh": m.name,
-                     "level": level, "faces": faces, **common})
+    for draw in evaluation.errors_after_stages(held_back, config, [model]):
+        (value,) = draw["values"]
+        by_level.setdefault(draw["level"], []).append(value)
+        rows.append({"metric": "validation_after_update_deg", "value": value, "unit": "deg", "mesh": draw["mesh"],
+                     "level": draw["level"], "faces": draw["faces"], **common})
     for level, values in by_level.items():
         rows.append({"metric": "validation_after_update_deg", "value": float(np.mean(values)), "unit": "deg",
                      "mesh": "mean", "level": level, "examples": len(values), **common})
