@@ -1,7 +1,7 @@
 """Two models routed by the input's noise reading: on the held-back training meshes, or on the
 test set.
 
-    python -m benchmarks.bench_routing --levels NAME --low MODEL[xK] --high MODEL[xK] [--after-update]
+    python -m benchmarks.bench_routing --levels NAME [NAME ...] --low MODEL[xK] --high MODEL[xK] [--after-update]
         [--thresholds T,T,...] [--name NAME]
     python -m benchmarks.bench_routing --quality LOW_NAME HIGH_NAME [--thresholds T,T,...] [--name NAME]
 
@@ -11,8 +11,11 @@ noise; ``bench_noise_channel`` measures it per level) picks one model per mesh: 
 reading is below the threshold, ``--high`` elsewhere. Each routed draw is then exactly one model's
 output on it, so its error is that model's row in a ``bench_validation_levels`` file (``--levels
 NAME``, which must hold both models at those passes and a network with the noise channel, whose
-first-pass rows carry each draw's reading); nothing is run again for the draws. ``MODEL`` is a model's label in that file
-(its path from the checkout), ``xK`` its passes (default 1). The clean CAD training meshes are
+first-pass rows carry each draw's reading); nothing is run again for the draws. Several files are
+read as one (:func:`merged_rows`: they must agree on every row they share, which is how one
+knows they hold the same draws). ``MODEL`` is a model's label in those files (its path from the
+checkout; ``FIRST -> SECOND`` for a cascade scored with ``--first-stage FIRST``), ``xK`` its
+passes (default 1). The clean CAD training meshes are
 routed by their own reading, and the routed model's crease error on them is measured here
 (:func:`experiments.evaluation.crease_errors`; two passes through a first stage of the model
 itself).
@@ -71,6 +74,31 @@ def thresholds(text: str) -> list[float]:
     if not values or any(not (v >= 0 and math.isfinite(v)) for v in values):
         raise argparse.ArgumentTypeError(f"expected comma-separated readings >= 0, got {text!r}")
     return values
+
+
+def merged_rows(files: dict[str, list[dict]]) -> list[dict]:
+    """The rows of several ``bench_validation_levels`` files (``{name: rows}``) as one list, each row
+    once. Files scored on different draws cannot be routed together: a row that two files share
+    (the same metric, model, passes, mesh and level) must have the same value in both (to 1e-6),
+    else ValueError names it and both files."""
+    seen, out = {}, []
+    for name, rows in files.items():
+        for r in rows:
+            key = (r["metric"], r["model"], r.get("passes", 1), r["mesh"], r["level"])
+            if key in seen:
+                other, value = seen[key]
+                if abs(value - r["value"]) > 1e-6:
+                    raise ValueError(f"{key} is {value} in {other} and {r['value']} in {name}: not the same draws")
+                continue
+            seen[key] = (name, r["value"])
+            out.append(r)
+    return out
+
+
+def stages_of(label: str) -> tuple[str, str | None]:
+    """``(model, first stage or None)`` of a levels file's label: ``"A -> B"`` is B behind A."""
+    first, arrow, second = label.partition(" -> ")
+    return (second, first) if arrow else (label, None)
 
 
 def draws_of(rows: list[dict], low: tuple[str, int], high: tuple[str, int],
@@ -166,7 +194,8 @@ def quality_rows(low_rows: list[dict], high_rows: list[dict], threshold: float) 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     chosen = parser.add_mutually_exclusive_group(required=True)
-    chosen.add_argument("--levels", type=result_name, help="a bench_validation_levels results name")
+    chosen.add_argument("--levels", type=result_name, nargs="+",
+                        help="bench_validation_levels results names, read as one (they must hold the same draws)")
     chosen.add_argument("--quality", type=result_name, nargs=2, metavar=("LOW_NAME", "HIGH_NAME"),
                         help="two bench_quality results names: below the threshold, and at or above it")
     parser.add_argument("--low", type=model_and_passes, help="with --levels: the model below the threshold")
@@ -182,7 +211,7 @@ def main(argv=None) -> int:
         parser.error("--after-update routes a --levels file; a --quality file's errors are the mesh's already")
     if args.levels and (args.low is None or args.high is None):
         parser.error("--levels needs --low and --high")
-    missing = [n for n in (args.quality or [args.levels]) if not (RESULTS / f"{n}.json").is_file()]
+    missing = [n for n in (args.quality or args.levels) if not (RESULTS / f"{n}.json").is_file()]
     if missing:
         parser.error(f"no results file {', '.join(str(RESULTS / f'{n}.json') for n in missing)}")
     try:
@@ -209,7 +238,8 @@ def levels_main(args) -> int:
     """``--levels``: the held-back draws of a bench_validation_levels file, routed, and the clean
     CAD training meshes by their own readings."""
     metric = AFTER_UPDATE if args.after_update else METRIC
-    draws = draws_of(json.loads((RESULTS / f"{args.levels}.json").read_text())["rows"], args.low, args.high, metric)
+    rows = merged_rows({n: json.loads((RESULTS / f"{n}.json").read_text())["rows"] for n in args.levels})
+    draws = draws_of(rows, args.low, args.high, metric)
     root = meshes_or_say_why()
     if root is None:
         return 0
@@ -218,9 +248,13 @@ def levels_main(args) -> int:
     cad = [m for m in training.load_cnr_meshes(config.data) if m.category == "cad"]
     readings = {m.name: noise_level.noise_channel(m.vertices, m.faces) for m in cad}
     creases = {}
+    load = lambda label: model_and_about(None if label == "bundled" else REPO / label)[:2]  # noqa: E731
     for side in (args.low, args.high):
-        params, network, _ = model_and_about(None if side[0] == "bundled" else REPO / side[0])
-        front = (params, network) if side[1] == 2 else None
+        label, first = stages_of(side[0])
+        if first is not None and side[1] == 2:
+            raise ValueError(f"{side[0]}: a cascade's crease error is measured for one pass, not two")
+        params, network = load(label)
+        front = load(first) if first is not None else (params, network) if side[1] == 2 else None
         creases[side] = evaluation.crease_errors(params, network, cad, evaluation.CREASE_DEGREES, first_stage=front)
     rows = []
     for t in args.thresholds:

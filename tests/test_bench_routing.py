@@ -133,3 +133,20 @@ def test_files_that_cannot_be_routed_are_a_usage_error(tmp_path, monkeypatch, ca
     with pytest.raises(SystemExit) as stop:
         bench_routing.main(["--levels", "levels", "--low", "a/model.msgpack", "--high", "c/model.msgpack"])
     assert stop.value.code == 2 and "no row of c/model.msgpack" in capsys.readouterr().err
+
+
+def test_several_levels_files_merge_where_they_agree_and_are_refused_where_they_do_not():
+    rows = _rows()
+    chain = [{**r, "model": f"{HIGH[0]} -> c/model.msgpack"} for r in rows if r["model"] == HIGH[0]]
+    merged = bench_routing.merged_rows({"one": rows, "two": rows[:3] + chain})
+    assert len(merged) == len(rows) + len(chain)  # the three shared rows once
+    draws = bench_routing.draws_of(merged, LOW, (f"{HIGH[0]} -> c/model.msgpack", 1))
+    assert draws["k", "n3"] == (8.0, 4.0, 0.9)
+    moved = [{**rows[0], "value": rows[0]["value"] + 0.01}]
+    with pytest.raises(ValueError, match="in one and .* in two: not the same draws"):
+        bench_routing.merged_rows({"one": rows, "two": moved})
+
+
+def test_a_cascade_label_names_its_model_and_its_first_stage():
+    assert bench_routing.stages_of("a/m.msgpack -> b/m.msgpack") == ("b/m.msgpack", "a/m.msgpack")
+    assert bench_routing.stages_of("a/m.msgpack") == ("a/m.msgpack", None)
