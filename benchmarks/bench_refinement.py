@@ -1,7 +1,8 @@
 """Chooses the bilateral refinement after the vertex update (``DenoiseOptions.refinement``,
 :mod:`jaxdenoise.refinement`) on the training meshes, as the tuned baselines choose theirs.
 
-    python -m benchmarks.bench_refinement [--model PATH] [--split train|validation|fit] [--name NAME]
+    python -m benchmarks.bench_refinement [--model PATH] [--first-stage PATH] [--split train|validation|fit]
+        [--name NAME]
 
 Per training mesh and level (one fresh noise draw, the draws of ``bench_inference_options``, which
 no test-set benchmark uses): the network once, the vertex update at ``denoise``'s iterations, then
@@ -18,12 +19,17 @@ below) with the lowest mean angular error over the cases, the one
 to meshes it was not chosen on: leave one mesh out (its three levels), choose on the others,
 score the one left out, over all of them (rows ``*_left_out``).
 
+With ``--first-stage``, a cascade, as ``bench_quality --first-stage`` scores it: that model's
+network and the vertex update run first and ``--model`` runs on their output, so the refinement is
+chosen for what the cascade leaves.
+
 Writes ``benchmarks/results/NAME.json`` (default NAME: refinement_train).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 from pathlib import Path
 
@@ -31,7 +37,7 @@ import numpy as np
 
 from benchmarks.bench_inference_options import SEED, model_and_training_meshes
 from benchmarks.common import result_name, write_results
-from benchmarks.quality_bars import LEVELS
+from benchmarks.quality_bars import LEVELS, model_and_about
 from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 
@@ -93,6 +99,7 @@ def left_out_means(errors: np.ndarray, shares: np.ndarray, groups: np.ndarray) -
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
+    parser.add_argument("--first-stage", type=Path, help="a cascade's first stage (model file or checkpoint)")
     parser.add_argument("--split", choices=("train", "validation", "fit"), default="train",
                         help="all the training meshes (default), the 3 held back for validation, or the others")
     parser.add_argument("--name", type=result_name, default="refinement_train")
@@ -101,7 +108,11 @@ def main(argv=None) -> int:
     if found is None:
         return 0
     params, config, about, root, names = found
-    if config.multi_scale:
+    first = None
+    if args.first_stage is not None:
+        first_params, first_config, first_about = model_and_about(args.first_stage)
+        first, about = (first_params, first_config), {**about, "first_stage": first_about["model"]}
+    if config.multi_scale or (first is not None and first[1].multi_scale):
         parser.error("a multi-scale network: this benchmark runs the single-scale update of denoise's default")
     dataset = CNRDataset(root / "synthetic", "train")
     options = pipeline.DenoiseOptions(refinement="none")
@@ -115,8 +126,14 @@ def main(argv=None) -> int:
         for level in LEVELS:
             noisy = fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
             prepared = mesh.prepare(noisy)
-            normals = pipeline.predict_normals(prepared, params, config, options)
-            updated = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
+            seen = prepared
+            if first is not None:  # a cascade: the second network sees what the first and the update made
+                moved = vertex_update.update_vertices(prepared.vertices, prepared.faces,
+                                                      pipeline.predict_normals(prepared, *first, options),
+                                                      iterations=options.iterations)
+                seen = dataclasses.replace(prepared, vertices=np.asarray(moved))
+            normals = pipeline.predict_normals(seen, params, config, options)
+            updated = vertex_update.update_vertices(seen.vertices, prepared.faces, normals,
                                                     iterations=options.iterations)
             g = facet_graph.facet_graph(prepared.faces, kind="extended")
             common = {"mesh": name, "faces": len(original.faces), "level": level, **about}
