@@ -14,6 +14,7 @@ import datetime
 import json
 import os
 import platform
+import shlex
 import re
 import statistics
 import sys
@@ -134,7 +135,8 @@ def write_results(name: str, rows: list[dict], extra: dict | None = None) -> Pat
     payload = {
         "machine": machine(),
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "command": " ".join(["python -m", _module_name()] + sys.argv[1:]),
+        # Quoted where an argument needs it (a cascade's "A -> B" label), so the line can be run as is.
+        "command": " ".join(["python -m", _module_name()] + [shlex.quote(a) for a in sys.argv[1:]]),
         **(extra or {}),
         "rows": rows,
     }

@@ -214,7 +214,14 @@ def quality_section() -> list[str]:
                                ("quality_channel_tuned", "The same with the adaptive refinement chosen for it",
                                 None),
                                ("quality_channel_without_refinement",
-                                "The control with the noise channel, once, without the refinement", None)):
+                                "The control with the noise channel, once, without the refinement", None),
+                               ("quality_bundled_then_cascade", "The bundled model's cascade (the bundled model, the "
+                                                                "vertex update, then the cascade's second network)",
+                                None),
+                               ("quality_bundled_then_cascade_tuned",
+                                "The same with the adaptive refinement chosen for it", None),
+                               ("quality_bundled_then_cascade_without_refinement", "The same without the refinement",
+                                None)):
         result = load(name)
         if not result:
             continue
@@ -222,7 +229,9 @@ def quality_section() -> list[str]:
         bundled = model is not None and weights.bundled_bytes(model) is not None and sha == weights.sha256(model=model)
         now = "the file bundled now" if bundled else "not the file bundled now"
         out += section(title, name, result,
-                       f"Model: {result['model']} (SHA-256 {sha[:12]}, {now}); "
+                       f"Model: {result['model']} (SHA-256 {sha[:12]}, {now})"
+                       + (f", behind the first stage {result['first_stage']['model']}" if result.get("first_stage") else "")
+                       + "; "
                        f"{result.get('iterations')} vertex-update iterations, frame averaging "
                        f"{result.get('frame_averaging')}, refinement {result.get('refinement')}. "
                        f"Per mesh: `{name}.md`.") + bars_table(result["rows"]) + [""]
@@ -298,7 +307,8 @@ def refinement_section(name: str = "refinement_train", shown: int = 5,
 def candidate_refinement_section() -> list[str]:
     out = []
     for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
-                            ("refinement_train_channel", "the control with the noise channel")):
+                            ("refinement_train_channel", "the control with the noise channel"),
+                            ("refinement_train_bundled_then_cascade", "the bundled model's cascade")):
         out += refinement_section(name, title=f"The refinement chosen the same way for a candidate ({candidate})",
                                   adaptive_is="as chosen for that model")
     return out
@@ -566,7 +576,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_chamfer", "A Chamfer stage from the channel network against an "
                                                       "angle stage, by level"),
                         ("validation_levels_stage_chamfer", "A Chamfer stage from the bundled model against "
-                                                            "angle stages, by level")):
+                                                            "angle stages, by level"),
+                        ("validation_levels_bundled_then_cascade", "The bundled model's cascade after the update, "
+                                                                   "by level")):
         result = load(name)
         if not result:
             continue
@@ -671,7 +683,8 @@ def noise_channel_section() -> list[str]:
 
 def routing_quality_section() -> list[str]:
     out = []
-    for name in ("routing_quality_winner_x2_bundled", "routing_quality_channel_x2_bundled"):
+    for name in ("routing_quality_winner_x2_bundled", "routing_quality_channel_x2_bundled",
+                 "routing_quality_winner_bundled_cascade", "routing_quality_winner_bundled_cascade_without_refinement"):
         result = load(name)
         if not result:
             continue
@@ -702,8 +715,10 @@ def routing_section(name: str = "routing") -> list[str]:
     scored = ("the mean angle of the face normals after each model's vertex update" if metric != "validation_raw_deg"
               else "the raw normals' mean angle")
     title = "Two models routed by the noise reading" + (", after the update" if name != "routing" else "")
+    title += ", the high one a cascade" if " -> " in result["high"][0] else ""
+    levels_files = result["levels"] if isinstance(result["levels"], str) else " + ".join(result["levels"])
     return section(title, name, result,
-                   f"Each held-back draw of `{result['levels']}` goes to {low} where the noise channel reads below "
+                   f"Each held-back draw of `{levels_files}` goes to {low} where the noise channel reads below "
                    f"the threshold and to {high} elsewhere (how many went low in brackets); {scored} "
                    "per level (degrees), then the routed model's on the clean CAD training meshes, "
                    "next to creases and away.") + table(
@@ -718,6 +733,7 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
             validation_levels_section, routing_section, lambda: routing_section("routing_after_update"),
+            lambda: routing_section("routing_after_update_winner_cascade"),
             routing_quality_section, blend_bases_section, noise_channel_section, scans_gt_section)
 
 
