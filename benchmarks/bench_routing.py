@@ -4,6 +4,7 @@ test set.
     python -m benchmarks.bench_routing --levels NAME [NAME ...] --low MODEL[xK] --high MODEL[xK] [--after-update]
         [--thresholds T,T,...] [--name NAME]
     python -m benchmarks.bench_routing --quality LOW_NAME HIGH_NAME [--thresholds T,T,...] [--name NAME]
+    python -m benchmarks.bench_routing --quality NAME NAME NAME ... --cuts T,T,... [--name NAME]
 
 A research measurement, not in the product. The noise channel's reading
 (:func:`jaxdenoise.noise_level.noise_channel`: near 0 on a clean mesh, higher the stronger the
@@ -30,7 +31,9 @@ With ``--quality``, the same routing of the test cases of two ``bench_quality`` 
 same noisy inputs), one of them each case's ``noise_reading``; each routed case keeps every row of
 the file it was routed to, and the issue's bars are computed again on them
 (:func:`benchmarks.quality_bars.bars`). Rows, per threshold: each test mesh's and level's mean
-``angular_error`` with ``routed_low`` draws, then the ``bar_*`` rows.
+``angular_error`` with ``routed_low`` draws, then the ``bar_*`` rows. With three or more files and
+``--cuts``, one routing: a case goes to the first file below the first cut, to the next between
+it and the second, and so on (a middle model for the middle readings).
 
 Writes ``benchmarks/results/routing.json`` (``NAME.json`` with ``--name``).
 """
@@ -148,47 +151,69 @@ def cases_of(rows: list[dict]) -> dict[tuple, list[dict]]:
 
 def route_cases(low_rows: list[dict], high_rows: list[dict], threshold: float) -> list[dict]:
     """Every case's rows from the low file where its noise reading is below ``threshold``, from the
-    high file elsewhere, each tagged ``routed``. The reading comes from whichever file has it (an
-    older file has none); the same draw is told by the noisy input's error, which must agree.
-    Files whose cases or noisy inputs differ, or that both lack a reading, raise ValueError naming
-    the first difference."""
-    low, high = cases_of(low_rows), cases_of(high_rows)
-    if low.keys() != high.keys():
-        raise ValueError(f"the files hold different cases: {sorted(low.keys() ^ high.keys(), key=str)[:3]} ...")
+    high file elsewhere, each tagged ``routed`` ("low" or "high"): :func:`route_cases_between` with
+    two files."""
+    routed = route_cases_between([low_rows, high_rows], [threshold])
+    return [{**r, "routed": ("low", "high")[r["routed"]]} for r in routed]
+
+
+def route_cases_between(files: list[list[dict]], cuts: list[float]) -> list[dict]:
+    """Every case's rows from ``files[k]`` where its noise reading lies in ``[cuts[k - 1], cuts[k])``
+    (below the first cut: the first file; at or above the last: the last), each tagged ``routed``
+    with ``k``. ``cuts``: one fewer than the files, ascending. The reading comes from whichever file
+    has it (an older file has none); the same draw is told by the noisy input's error, which must
+    agree. Files whose cases or noisy inputs differ, or that all lack a reading, raise ValueError
+    naming the first difference."""
+    if len(cuts) != len(files) - 1 or list(cuts) != sorted(cuts):
+        raise ValueError(f"{len(files)} files need {len(files) - 1} ascending readings between them, not {cuts}")
+    cases = [cases_of(rows) for rows in files]
+    for other in cases[1:]:
+        if other.keys() != cases[0].keys():
+            raise ValueError(f"the files hold different cases: {sorted(cases[0].keys() ^ other.keys(), key=str)[:3]} ...")
 
     def first(rows, metric):
         return next((r["value"] for r in rows if r["metric"] == metric), None)
 
     out = []
-    for key, rows in low.items():
-        noisy = [first(side, "angular_error_noisy") for side in (rows, high[key])]
-        if noisy[0] is None or noisy[1] is None or abs(noisy[0] - noisy[1]) > 1e-9:
-            raise ValueError(f"{key}: the noisy input's error is {noisy[0]} in one file and {noisy[1]} in the other: "
+    for key in cases[0]:
+        noisy = [first(c[key], "angular_error_noisy") for c in cases]
+        if any(v is None for v in noisy) or max(noisy) - min(noisy) > 1e-9:
+            raise ValueError(f"{key}: the noisy input's error is {' / '.join(map(str, noisy))} in the files: "
                              "not the same draw")
-        reading = first(rows, "noise_reading")
-        reading = first(high[key], "noise_reading") if reading is None else reading
+        reading = next((v for v in (first(c[key], "noise_reading") for c in cases) if v is not None), None)
         if reading is None:
-            raise ValueError(f"no noise_reading row for {key} in either file: score one model with the current "
+            raise ValueError(f"no noise_reading row for {key} in any file: score one model with the current "
                              "bench_quality")
-        side, picked = ("low", rows) if reading < threshold else ("high", high[key])
-        out += [{**r, "routed": side} for r in picked]
+        k = int(np.searchsorted(cuts, reading, side="right"))
+        out += [{**r, "routed": k} for r in cases[k][key]]
     return out
 
 
 def quality_rows(low_rows: list[dict], high_rows: list[dict], threshold: float) -> list[dict]:
     """Per test mesh and level, the routed mean ``angular_error`` and how many draws went low;
     then the bars on the routed cases."""
-    routed = route_cases(low_rows, high_rows, threshold)
+    return quality_rows_between([low_rows, high_rows], [threshold])
+
+
+def quality_rows_between(files: list[list[dict]], cuts: list[float]) -> list[dict]:
+    """:func:`quality_rows` for several files between ``cuts`` (:func:`route_cases_between`): per
+    test mesh and level the routed mean, the draws sent to the first file (``routed_low``) and to
+    each (``routed_to``); then the bars. Rows carry ``threshold``: the cut with two files, the
+    cuts joined by "/" with more."""
+    routed = route_cases_between(files, cuts)
+    tag = cuts[0] if len(cuts) == 1 else "/".join(f"{c:g}" for c in cuts)
     groups = defaultdict(list)
     for r in routed:
         if r["metric"] == "angular_error":
             groups[r["source"], r["mesh"], r["level"]].append(r)
-    rows = [{"metric": "angular_error", "unit": "deg", "threshold": threshold, "source": source, "mesh": mesh_name,
+    rows = [{"metric": "angular_error", "unit": "deg", "threshold": tag, "source": source, "mesh": mesh_name,
              "level": level, "faces": found[0]["faces"], "draws": len(found),
-             "routed_low": sum(r["routed"] == "low" for r in found), "value": float(np.mean([r["value"] for r in found]))}
+             "routed_low": sum(r["routed"] == 0 for r in found),
+             "routed_to": [sum(r["routed"] == k for r in found) for k in range(len(files))],
+             "value": float(np.mean([r["value"] for r in found]))}
             for (source, mesh_name, level), found in groups.items()]
     names = sorted({r["mesh"] for r in routed if r["source"] == "fresh"})
-    return rows + [{**bar, "threshold": threshold} for bar in bars(routed, names)]
+    return rows + [{**bar, "threshold": tag} for bar in bars(routed, names)]
 
 
 def main(argv=None) -> int:
@@ -196,19 +221,27 @@ def main(argv=None) -> int:
     chosen = parser.add_mutually_exclusive_group(required=True)
     chosen.add_argument("--levels", type=result_name, nargs="+",
                         help="bench_validation_levels results names, read as one (they must hold the same draws)")
-    chosen.add_argument("--quality", type=result_name, nargs=2, metavar=("LOW_NAME", "HIGH_NAME"),
-                        help="two bench_quality results names: below the threshold, and at or above it")
+    chosen.add_argument("--quality", type=result_name, nargs="+", metavar="NAME",
+                        help="bench_quality results names: below the threshold, and at or above it; with more "
+                             "than two, in the order of --cuts")
     parser.add_argument("--low", type=model_and_passes, help="with --levels: the model below the threshold")
     parser.add_argument("--high", type=model_and_passes, help="with --levels: the model at or above it")
     parser.add_argument("--after-update", action="store_true",
                         help="with --levels: route the errors of the mesh after the vertex update, not the raw normals")
     parser.add_argument("--thresholds", type=thresholds, default=thresholds("0.6,0.8,1.0,1.2"))
+    parser.add_argument("--cuts", type=thresholds,
+                        help="with --quality and more than two files: the readings between them, ascending")
     parser.add_argument("--name", type=result_name, default="routing")
     args = parser.parse_args(argv)
     if args.quality and (args.low or args.high):
         parser.error("--low and --high name models of a --levels file; --quality names its two files")
     if args.quality and args.after_update:
         parser.error("--after-update routes a --levels file; a --quality file's errors are the mesh's already")
+    if args.quality and len(args.quality) != 2 and (args.cuts is None or len(args.cuts) != len(args.quality) - 1
+                                                    or args.cuts != sorted(args.cuts)):
+        parser.error(f"{len(args.quality)} --quality files need --cuts with {len(args.quality) - 1} ascending readings")
+    if args.cuts is not None and not (args.quality and len(args.quality) > 2):
+        parser.error("--cuts routes three or more --quality files; two take --thresholds")
     if args.levels and (args.low is None or args.high is None):
         parser.error("--levels needs --low and --high")
     missing = [n for n in (args.quality or args.levels) if not (RESULTS / f"{n}.json").is_file()]
@@ -222,14 +255,15 @@ def main(argv=None) -> int:
 
 def quality_main(args) -> int:
     """``--quality``: the test cases of two bench_quality files, routed."""
-    low_rows, high_rows = (json.loads((RESULTS / f"{n}.json").read_text())["rows"] for n in args.quality)
+    files = [json.loads((RESULTS / f"{n}.json").read_text())["rows"] for n in args.quality]
     rows = []
-    for t in args.thresholds:
-        found = quality_rows(low_rows, high_rows, t)
+    for cuts in ([[t] for t in args.thresholds] if len(files) == 2 else [args.cuts]):
+        found = quality_rows_between(files, cuts)
+        t = found[0]["threshold"]
         rows += found
         print(f"threshold {t}:", " ".join(f"{b['level']} {b['value']:.2f} ({'met' if b['met'] else 'not met'})"
                                           for b in found if b["metric"] == "bar_fresh_vs_best_baseline"), flush=True)
-    path = write_results(args.name, rows, {"quality": args.quality})
+    path = write_results(args.name, rows, {"quality": args.quality, **({"cuts": args.cuts} if args.cuts else {})})
     print(f"wrote {path}")
     return 0
 

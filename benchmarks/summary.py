@@ -684,18 +684,31 @@ def noise_channel_section() -> list[str]:
 def routing_quality_section() -> list[str]:
     out = []
     for name in ("routing_quality_winner_x2_bundled", "routing_quality_channel_x2_bundled",
-                 "routing_quality_winner_bundled_cascade", "routing_quality_winner_bundled_cascade_without_refinement"):
+                 "routing_quality_winner_bundled_cascade", "routing_quality_winner_bundled_cascade_without_refinement",
+                 "routing_quality_three", "routing_quality_three_without_refinement"):
         result = load(name)
         if not result:
             continue
-        low, high = result["quality"]
+        files = result["quality"]
         for t in dict.fromkeys(r["threshold"] for r in result["rows"]):
             here = [r for r in result["rows"] if r["threshold"] == t]
-            sent = sum(r["routed_low"] for r in here if r["metric"] == "angular_error")
-            total = sum(r["draws"] for r in here if r["metric"] == "angular_error")
-            out += section(f"Two models routed by the noise reading on the test set, threshold {t:g}", name, result,
-                           f"Each test case scored by `{low}` where the noise channel reads below {t:g} ({sent} of "
-                           f"{total} cases), by `{high}` elsewhere; the bars computed again on the routed cases.") \
+            cases = [r for r in here if r["metric"] == "angular_error"]
+            total = sum(r["draws"] for r in cases)
+            if len(files) == 2:
+                sent = sum(r["routed_low"] for r in cases)
+                how = (f"Each test case scored by `{files[0]}` where the noise channel reads below {t:g} ({sent} of "
+                       f"{total} cases), by `{files[1]}` elsewhere")
+                title = f"Two models routed by the noise reading on the test set, threshold {t:g}"
+            else:
+                cuts = result["cuts"]
+                sent = [sum(r["routed_to"][k] for r in cases) for k in range(len(files))]
+                spans = [f"below {cuts[0]:g}"] + [f"from {a:g} to {b:g}" for a, b in zip(cuts, cuts[1:])] \
+                    + [f"from {cuts[-1]:g}"]
+                how = "Each test case scored by " + ", ".join(
+                    f"`{f}` where the noise channel reads {span} ({n} of {total} cases)"
+                    for f, span, n in zip(files, spans, sent))
+                title = f"{len(files)} models routed by the noise reading on the test set, cuts {t}"
+            out += section(title, name, result, how + "; the bars computed again on the routed cases.") \
                 + bars_table(here) + [""]
     return out
 

@@ -150,3 +150,34 @@ def test_several_levels_files_merge_where_they_agree_and_are_refused_where_they_
 def test_a_cascade_label_names_its_model_and_its_first_stage():
     assert bench_routing.stages_of("a/m.msgpack -> b/m.msgpack") == ("b/m.msgpack", "a/m.msgpack")
     assert bench_routing.stages_of("a/m.msgpack") == ("a/m.msgpack", None)
+
+
+def test_three_test_files_split_the_cases_between_two_cuts(monkeypatch):
+    monkeypatch.setattr(bench_routing, "bars", lambda routed, names: [])  # the bars need the baselines' file
+    files = [_case_rows(dict(zip(CASES, (k + 1.0, k + 2.0, k + 3.0))), READINGS) for k in (0.0, 10.0, 20.0)]
+    routed = bench_routing.route_cases_between(files, [0.5, 1.0])
+    # a reads 0.4 (first file), c 0.9 (middle), b 1.3 (last); a reading at a cut goes above it.
+    errors = {(r["mesh"], r["routed"]): r["value"] for r in routed if r["metric"] == "angular_error"}
+    assert errors == {("a", 0): 1.0, ("c", 1): 13.0, ("b", 2): 22.0}
+    at_cut = bench_routing.route_cases_between(files, [0.4, 1.3])
+    assert {r["mesh"]: r["routed"] for r in at_cut if r["metric"] == "angular_error"} == {"a": 1, "c": 1, "b": 2}
+    rows = bench_routing.quality_rows_between(files, [0.5, 1.0])
+    assert {r["mesh"]: r["routed_to"] for r in rows if r["metric"] == "angular_error"} == \
+        {"a": [1, 0, 0], "b": [0, 0, 1], "c": [0, 1, 0]}
+    assert all(r["threshold"] == "0.5/1" for r in rows)
+    # Two files through the general path give what the two-file routing gives.
+    assert bench_routing.route_cases(files[0], files[2], 1.0) == [
+        {**r, "routed": ("low", "high")[r["routed"]]} for r in bench_routing.route_cases_between(files[::2], [1.0])]
+    with pytest.raises(ValueError, match="3 files need 2 ascending readings"):
+        bench_routing.route_cases_between(files, [1.0, 0.5])
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--quality", "a", "b", "c"], "3 --quality files need --cuts with 2 ascending readings"),
+    (["--quality", "a", "b", "c", "--cuts", "1,0.5"], "need --cuts with 2 ascending"),
+    (["--quality", "a", "b", "--cuts", "0.5"], "--cuts routes three or more"),
+])
+def test_cuts_must_fit_the_files(argv, says, capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_routing.main(argv)
+    assert stop.value.code == 2 and says in capsys.readouterr().err
