@@ -3,6 +3,7 @@
 
     python -m benchmarks.bench_refinement [--model PATH] [--first-stage PATH] [--split train|validation|fit]
         [--name NAME]
+    python -m benchmarks.bench_refinement --by-level NAME [NAME ...] --name NAME
 
 Per training mesh and level (one fresh noise draw, the draws of ``bench_inference_options``, which
 no test-set benchmark uses): the network once, the vertex update at ``denoise``'s iterations, then
@@ -23,6 +24,12 @@ With ``--first-stage``, a cascade, as ``bench_quality --first-stage`` scores it:
 network and the vertex update run first and ``--model`` runs on their output, so the refinement is
 chosen for what the cascade leaves.
 
+With ``--by-level``, nothing is run: the files of earlier runs are read, and each case is scored at
+the adaptive rule its file chose and with no refinement, per level (rows
+``adaptive_angular_error_level_mean`` and ``none_angular_error_level_mean``, one per file and
+level), so that two models' pipelines can be weighed level by level where their refinements were
+chosen, without a test-set look.
+
 Writes ``benchmarks/results/NAME.json`` (default NAME: refinement_train).
 """
 
@@ -31,12 +38,14 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import itertools
+import json
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
 
 from benchmarks.bench_inference_options import SEED, model_and_training_meshes
-from benchmarks.common import result_name, write_results
+from benchmarks.common import RESULTS, result_name, write_results
 from benchmarks.quality_bars import LEVELS, model_and_about
 from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
@@ -96,14 +105,53 @@ def left_out_means(errors: np.ndarray, shares: np.ndarray, groups: np.ndarray) -
     return float(single.mean()), float(adaptive.mean())
 
 
+def level_means(rows: list[dict]) -> dict[str, dict[str, float]]:
+    """``{level: {"adaptive": mean, "none": mean}}`` over a refinement file's cases: each case at
+    the setting the file's adaptive rule gives its flat share, and with no refinement."""
+    rule = next(r for r in rows if r["metric"] == "adaptive_angular_error_mean")
+    shares = {(r["mesh"], r["level"]): r["value"] for r in rows if r["metric"] == "flat_share"}
+    errors = {(r["mesh"], r["level"], r["refinement"]): r["value"] for r in rows if r["metric"] == "angular_error"}
+    picked, plain = defaultdict(list), defaultdict(list)
+    for (name, level), share in shares.items():
+        setting = rule["flat"] if share > rule["threshold"] else rule["general"]
+        picked[level].append(errors[name, level, label(setting)])
+        plain[level].append(errors[name, level, "none"])
+    return {level: {"adaptive": float(np.mean(picked[level])), "none": float(np.mean(plain[level]))}
+            for level in sorted(picked)}
+
+
+def by_level_main(names: list[str], out_name: str) -> int:
+    rows = []
+    for name in names:
+        found = json.loads((RESULTS / f"{name}.json").read_text())
+        model = found["rows"][0].get("model")
+        for level, means in level_means(found["rows"]).items():
+            rows += [{"metric": f"{kind}_angular_error_level_mean", "value": value, "unit": "deg", "file": name,
+                      "model": model, "first_stage": found["rows"][0].get("first_stage"), "mesh": found.get("split"),
+                      "faces": None, "level": level}
+                     for kind, value in means.items()]
+            print(f"{name:40s} {level}  adaptive {means['adaptive']:.3f}  none {means['none']:.3f}")
+    path = write_results(out_name, rows, {"files": names})
+    print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
     parser.add_argument("--first-stage", type=Path, help="a cascade's first stage (model file or checkpoint)")
     parser.add_argument("--split", choices=("train", "validation", "fit"), default="train",
                         help="all the training meshes (default), the 3 held back for validation, or the others")
+    parser.add_argument("--by-level", type=result_name, nargs="+", metavar="NAME",
+                        help="read these refinement files and score them per level; runs nothing")
     parser.add_argument("--name", type=result_name, default="refinement_train")
     args = parser.parse_args(argv)
+    if args.by_level:
+        missing = [n for n in args.by_level if not (RESULTS / f"{n}.json").is_file()]
+        if missing or args.name == "refinement_train":
+            parser.error(f"no results file {', '.join(missing)}" if missing else
+                         "--by-level writes a file of its own: give --name")
+        return by_level_main(args.by_level, args.name)
     found = model_and_training_meshes(args.model, args.split)
     if found is None:
         return 0

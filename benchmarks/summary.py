@@ -304,8 +304,22 @@ def refinement_section(name: str = "refinement_train", shown: int = 5,
     return out
 
 
+def refinement_by_level_section() -> list[str]:
+    result = load("refinement_by_level")
+    if not result:
+        return []
+    rows = result["rows"]
+    levels = list(dict.fromkeys(r["level"] for r in rows))
+    body = [[f"`{name}`"] + [f"{value(rows, metric=f'{kind}_angular_error_level_mean', file=name, level=level):.3f}"
+                             for kind in ("adaptive", "none") for level in levels] for name in result["files"]]
+    return section("The refinements chosen on the training meshes, by level", "refinement_by_level", result,
+                   "Each file's cases (the training meshes, one draw per level) at the adaptive rule that file "
+                   "chose, and with no refinement; mean angular error (degrees).") + table(
+        ["file"] + [f"{kind} {level}" for kind in ("adaptive", "none") for level in levels], body)
+
+
 def candidate_refinement_section() -> list[str]:
-    out = []
+    out = [] + refinement_by_level_section()
     for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
                             ("refinement_train_channel", "the control with the noise channel"),
                             ("refinement_train_bundled_then_cascade", "the bundled model's cascade")):

@@ -49,3 +49,19 @@ def test_the_summary_scores_each_case_at_the_setting_its_flat_share_picks():
         rows += [{"metric": "vertex_distance", "mesh": mesh, "level": "n1", "refinement": k, "value": v}
                  for k, v in here.items()]
     assert adaptive_distance(rows, dict(threshold=0.5, flat=flat, general=None)) == (1.0 + 2.0) / 2
+
+
+def test_by_level_each_case_takes_the_setting_its_file_chose_for_its_share():
+    from benchmarks.bench_refinement import label, level_means
+
+    flat = dict(sigma_spatial=2.0, sigma_range=0.3, normal_iterations=3, vertex_iterations=15)
+    general = dict(sigma_spatial=2.0, sigma_range=0.6, normal_iterations=1, vertex_iterations=5)
+    rows = [{"metric": "adaptive_angular_error_mean", "threshold": 0.5, "flat": flat, "general": general}]
+    # (mesh, level, share, {setting: error}): the cube is flat, the bunny is not.
+    for mesh, level, share, flat_error, general_error, none in (("cube", "n1", 0.8, 1.0, 4.0, 6.0),
+                                                                ("bunny", "n1", 0.1, 7.0, 3.0, 5.0),
+                                                                ("cube", "n3", 0.6, 2.0, 9.0, 8.0)):
+        rows.append({"metric": "flat_share", "mesh": mesh, "level": level, "value": share})
+        rows += [{"metric": "angular_error", "mesh": mesh, "level": level, "refinement": k, "value": v}
+                 for k, v in ((label(flat), flat_error), (label(general), general_error), ("none", none))]
+    assert level_means(rows) == {"n1": {"adaptive": 2.0, "none": 5.5}, "n3": {"adaptive": 2.0, "none": 8.0}}
