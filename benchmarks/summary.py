@@ -205,6 +205,7 @@ def quality_section() -> list[str]:
                                ("quality_stage_clean_tuned", "The same with the adaptive refinement chosen for it",
                                 None),
                                ("quality_stage_clean_without_refinement", "The same without the refinement", None),
+                               ("quality_winner", "The crease winner's long run, once", None),
                                ("quality_winner_x2", "The crease winner's long run, run twice (network and vertex "
                                                      "update, then the network again)", None),
                                ("quality_winner_x2_without_refinement", "The same without the refinement", None),
