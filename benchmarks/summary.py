@@ -593,7 +593,8 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_stage_chamfer", "A Chamfer stage from the bundled model against "
                                                             "angle stages, by level"),
                         ("validation_levels_bundled_then_cascade", "The bundled model's cascade after the update, "
-                                                                   "by level")):
+                                                                   "by level"),
+                        ("validation_levels_cascade_high", "The cascade trained on n2 and n3 only, by level")):
         result = load(name)
         if not result:
             continue
