@@ -25,7 +25,6 @@ Writes ``benchmarks/results/NAME.json`` (every case, then one ``bar_*`` row per 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import sys
 import time
@@ -35,7 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS, meshes_or_say_why, result_name, subset, write_results
-from benchmarks.quality_bars import LEVELS, bars, model_and_about, test_seed, tuned_params
+from benchmarks.quality_bars import LEVELS, after_first_stage, bars, model_and_about, test_seed, tuned_params
 from experiments.evaluation import bars_table
 from jaxdenoise import baselines, mesh, metrics, noise_level, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset
@@ -95,12 +94,8 @@ def main(argv=None) -> int:
         # What denoise does, with the raw normals kept for scoring: one network pass, not two.
         start = time.perf_counter()
         prepared = mesh.prepare(noisy)
-        seen = prepared
-        if first is not None:  # a cascade: the second network sees what the first and the update made
-            moved = vertex_update.update_vertices(prepared.vertices, prepared.faces,
-                                                  pipeline.predict_normals(prepared, *first, options),
-                                                  iterations=options.iterations)
-            seen = dataclasses.replace(prepared, vertices=np.asarray(moved))
+        # A cascade: the second network sees what the first and the update made.
+        seen = prepared if first is None else after_first_stage(prepared, first, options)
         raw = pipeline.predict_normals(seen, params, config, options)
         vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, raw, iterations=options.iterations)
         update_seconds = time.perf_counter() - start

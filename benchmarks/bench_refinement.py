@@ -36,7 +36,6 @@ Writes ``benchmarks/results/NAME.json`` (default NAME: refinement_train).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
 import json
 from collections import defaultdict
@@ -46,7 +45,7 @@ import numpy as np
 
 from benchmarks.bench_inference_options import SEED, model_and_training_meshes
 from benchmarks.common import RESULTS, result_name, write_results
-from benchmarks.quality_bars import LEVELS, model_and_about
+from benchmarks.quality_bars import LEVELS, after_first_stage, model_and_about
 from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 
@@ -174,12 +173,8 @@ def main(argv=None) -> int:
         for level in LEVELS:
             noisy = fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
             prepared = mesh.prepare(noisy)
-            seen = prepared
-            if first is not None:  # a cascade: the second network sees what the first and the update made
-                moved = vertex_update.update_vertices(prepared.vertices, prepared.faces,
-                                                      pipeline.predict_normals(prepared, *first, options),
-                                                      iterations=options.iterations)
-                seen = dataclasses.replace(prepared, vertices=np.asarray(moved))
+            # A cascade: the second network sees what the first and the update made.
+            seen = prepared if first is None else after_first_stage(prepared, first, options)
             normals = pipeline.predict_normals(seen, params, config, options)
             updated = vertex_update.update_vertices(seen.vertices, prepared.faces, normals,
                                                     iterations=options.iterations)

@@ -13,6 +13,7 @@ The bars (:func:`bars`):
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections import defaultdict
 from pathlib import Path
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS
-from jaxdenoise import unet, weights
+from jaxdenoise import mesh, pipeline, unet, vertex_update, weights
 from jaxdenoise.training import load_network
 
 LEVELS = ("n1", "n2", "n3")
@@ -45,6 +46,15 @@ def model_and_about(path: Path | None) -> tuple[dict, unet.UNetConfig, dict]:
         raise SystemExit("no bundled model in this checkout: pass --model PATH")
     params, config, described = load_network(path)
     return params, config, {"model": described, "sha256": weights.sha256(path)}
+
+
+def after_first_stage(prepared: mesh.PreparedMesh, first, options: pipeline.DenoiseOptions) -> mesh.PreparedMesh:
+    """``prepared`` with its vertices where a cascade's first stage (``(params, config)``: its
+    network, then ``options.iterations`` of the vertex update) leaves them: what the second
+    network sees. The faces, the order and the frame are ``prepared``'s."""
+    normals = pipeline.predict_normals(prepared, *first, options)
+    moved = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
+    return dataclasses.replace(prepared, vertices=np.asarray(moved))
 
 
 def baselines_results() -> dict:

@@ -128,3 +128,16 @@ def test_validation_examples_run_a_chain_of_stages_in_turn(ico, stage_file, rand
         untouched = make_example(noisy, m.vertices, m.faces, face_ids, config.graph_kind, 0, m.name, level, source_kind)
         np.testing.assert_allclose(drawn.features, untouched.features, atol=1e-6)
         assert np.abs(twice.features[:, :3] - drawn.features[:, :3]).max() > 1e-3
+
+
+def test_the_benchmarks_first_stage_is_the_training_one_in_the_prepared_frame(ico, noisy, random_stage):
+    from benchmarks.quality_bars import after_first_stage
+    from jaxdenoise import mesh
+
+    prepared = mesh.prepare(trimesh.Trimesh(noisy, ico.faces, process=False))
+    before = prepared.vertices.copy()
+    seen = after_first_stage(prepared, random_stage, DenoiseOptions())
+    np.testing.assert_array_equal(prepared.vertices, before)  # a new mesh, the input untouched
+    np.testing.assert_array_equal(seen.faces, prepared.faces)
+    back = prepared.to_trimesh(seen.vertices, ico.faces).vertices  # the caller's frame
+    np.testing.assert_allclose(back, cascade.first_stage(noisy, ico.faces, None, random_stage), atol=1e-9)
