@@ -1,6 +1,7 @@
 """Noise beyond the paper's levels: a model against bilateral filtering at 0.5 mean edge lengths.
 
-    python -m benchmarks.bench_strong_noise [--model PATH] [--strength 0.5] [--draws 3] [--test-meshes a,b]
+    python -m benchmarks.bench_strong_noise [--model PATH] [--first-stage PATH] [--adaptive-from NAME]
+        [--strength 0.5] [--draws 3] [--test-meshes a,b]
 
 Users' scans are not capped at the paper's n3 (0.3 mean edge lengths). Issue 26 asks for a model
 below tuned bilateral filtering at 0.5 on fresh draws on the test meshes. As in
@@ -10,6 +11,11 @@ tuned on at n1-n3 (one draw each, seed 1000, ``jaxdenoise.baselines.tune``); the
 noisy mesh, the tuned filter and ``jaxdenoise.denoise`` with the model are scored, ``denoise``
 both with its defaults and with ``refinement="none"`` (the paper's pipeline), so a gain of the
 network is told apart from a gain of the refinement.
+
+With ``--first-stage``, a cascade, as ``bench_quality --first-stage`` scores it (research, not in
+``denoise``): that model's network and the vertex update, then ``--model``'s network, the update,
+the refinement (``--adaptive-from NAME``: the adaptive rule ``bench_refinement`` chose for the
+cascade) and the noise bound measured on the noisy input, as ``denoise`` does.
 
 Writes ``benchmarks/results/NAME.json`` (default NAME: strong_noise): one ``angular_error`` and
 ``vertex_distance`` row per method and case, then ``bar_strong_noise_vs_bilateral`` rows (the
@@ -28,9 +34,10 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.bench_baselines import DEFAULT_TUNE
+from benchmarks.bench_quality import chosen_adaptive
 from benchmarks.common import meshes_or_say_why, result_name, subset, write_results
-from benchmarks.quality_bars import model_and_about
-from jaxdenoise import baselines, pipeline
+from benchmarks.quality_bars import after_first_stage, model_and_about
+from jaxdenoise import baselines, mesh, noise_level, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.metrics import SurfaceIndex, bounding_box_diagonal, mean_angular_error
 
@@ -69,9 +76,26 @@ def bar_rows(rows: list[dict], strength: float) -> list[dict]:
     return out
 
 
+def cascade_denoise(noisy, first, params, config, options: pipeline.DenoiseOptions, adaptive: dict):
+    """What ``denoise`` would return with a cascade in place of its one network: ``first``'s
+    network and the update, then ``(params, config)``'s and the update, the refinement and the
+    noise bound on the noisy input's own noise estimate."""
+    prepared = mesh.prepare(noisy)
+    seen = after_first_stage(prepared, first, options)
+    normals = pipeline.predict_normals(seen, params, config, options)
+    vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, normals, iterations=options.iterations)
+    vertices = refinement.run(options.refinement, vertices, prepared.faces, adaptive=adaptive)
+    if options.noise_bound is not None:
+        vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound)
+    return prepared.to_trimesh(vertices, np.asarray(noisy.faces))
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--model", type=Path, help="a model file or checkpoint (default: the bundled model)")
+    parser.add_argument("--first-stage", type=Path, help="a cascade's first stage (model file or checkpoint)")
+    parser.add_argument("--adaptive-from", type=result_name, metavar="NAME",
+                        help="with --first-stage: the adaptive refinement a bench_refinement file chose")
     parser.add_argument("--strength", type=float, default=STRENGTH, help="noise in mean edge lengths (default 0.5)")
     parser.add_argument("--draws", type=int, default=3, help="fresh draws per test mesh")
     parser.add_argument("--tune-meshes", default=DEFAULT_TUNE, help="synthetic/train meshes bilateral is tuned on")
@@ -91,7 +115,16 @@ def main(argv=None) -> int:
         names = subset(args.test_meshes, test.originals, "--test-meshes")
     except ValueError as error:
         parser.error(str(error))
+    if args.adaptive_from and args.first_stage is None:
+        parser.error("--adaptive-from goes with --first-stage")
     params, config, about = model_and_about(args.model)
+    first, adaptive = None, refinement.ADAPTIVE
+    if args.first_stage is not None:
+        first_params, first_config, first_about = model_and_about(args.first_stage)
+        first, about = (first_params, first_config), {**about, "first_stage": first_about}
+        if args.adaptive_from:
+            adaptive = chosen_adaptive(args.adaptive_from)
+            about["adaptive_from"] = args.adaptive_from
     pipeline.enable_compilation_cache()
     bilateral = baselines.get("bilateral")
     pairs = [(p.noisy, p.original) for p in train.fresh_pairs(args.strength, seed=TUNE_SEED, names=tune_names)]
@@ -107,7 +140,8 @@ def main(argv=None) -> int:
         for pair in test.fresh_pairs(args.strength, seed=STRONG_SEED, draws=args.draws, names=[name]):
             results = {"noisy": pair.noisy, "bilateral": bilateral(pair.noisy, **tuned.params)}
             for method, options in PIPELINES.items():
-                results[method] = pipeline.denoise(pair.noisy, params, config, options)
+                results[method] = (pipeline.denoise(pair.noisy, params, config, options) if first is None
+                                   else cascade_denoise(pair.noisy, first, params, config, options, adaptive))
             common = {"mesh": name, "faces": len(original.faces), "level": args.strength, "draw": pair.draw}
             line = []
             for method, result in results.items():

@@ -1,6 +1,7 @@
 """bench_strong_noise's bar: per-mesh means over draws, then the mean over meshes against tuned
 bilateral filtering's, met only strictly below it."""
 
+import numpy as np
 import pytest
 
 from benchmarks import bench_strong_noise
@@ -35,3 +36,25 @@ def test_without_bilateral_rows_there_is_no_bar_and_bad_arguments_are_refused(ca
         with pytest.raises(SystemExit):
             bench_strong_noise.main(argv)
         assert words in capsys.readouterr().err
+
+
+def test_a_cascade_behind_a_first_stage_that_keeps_the_mesh_is_denoise_with_the_second_network():
+    import jax
+    import trimesh
+
+    from jaxdenoise import noise, pipeline, unet
+    from tests.helpers import TINY, identity_head
+
+    framed = TINY.replace(frame="principal_axes", head_sees_normal=True)
+    ico = trimesh.creation.icosphere(3)
+    noisy = trimesh.Trimesh(ico.vertices + noise.displacements(ico.vertices, ico.faces, 0.3, rng=0), ico.faces,
+                            process=False)
+    keep = (identity_head(unet.init_params(jax.random.key(0), framed), framed), framed)  # returns its input normals
+    second = (unet.init_params(jax.random.key(3), framed), framed)
+    options = pipeline.DenoiseOptions()
+    out = bench_strong_noise.cascade_denoise(noisy, keep, *second, options, bench_strong_noise.refinement.ADAPTIVE)
+    expected = pipeline.denoise(noisy, *second, options)
+    scale = np.ptp(noisy.vertices, axis=0).max()
+    np.testing.assert_allclose(out.vertices, expected.vertices, atol=1e-4 * scale)
+    np.testing.assert_array_equal(out.faces, noisy.faces)
+    assert np.abs(out.vertices - noisy.vertices).max() > 1e-3 * scale  # the second network does move them
