@@ -498,8 +498,8 @@ def start_ab_section() -> list[str]:
                               "the absolute times (the file records the load average).")
 
 
-def strong_noise_section() -> list[str]:
-    result = load("strong_noise")
+def strong_noise_section(name: str = "strong_noise") -> list[str]:
+    result = load(name)
     if not result:
         return []
     rows = result["rows"]
@@ -511,8 +511,9 @@ def strong_noise_section() -> list[str]:
         body.append([f"**{bar['method']}: mean {bar['value']:.2f} against bilateral's {bar['bar']:.2f}, "
                      f"{'met' if bar['met'] else 'not met'}** (below on {len(bar['meshes_below_bilateral'])} of "
                      f"{len(bar['meshes'])})"] + [""] * len(methods))
-    return section(f"Noise of {result['strength']} mean edge lengths", "strong_noise", result,
-                   f"Model: {result['model']}. Mean angular error (degrees) over {result['draws']} fresh draws per "
+    first = f", behind the first stage {result['first_stage']['model']}" if result.get("first_stage") else ""
+    return section(f"Noise of {result['strength']} mean edge lengths", name, result,
+                   f"Model: {result['model']}{first}. Mean angular error (degrees) over {result['draws']} fresh draws per "
                    "test mesh; bilateral filtering tuned at this strength on the training meshes "
                    f"({result['tuning']['params']}).") + table(["mesh"] + methods, body)
 
@@ -760,7 +761,8 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             clean_input_section, lambda: clean_input_section("clean_input_stage_clean"),
             lambda: clean_input_section("clean_input_research_20k"),
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
-            noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section, research_section,
+            noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section,
+            lambda: strong_noise_section("strong_noise_bundled_then_cascade"), research_section,
             validation_levels_section, routing_section, lambda: routing_section("routing_after_update"),
             lambda: routing_section("routing_after_update_winner_cascade"),
             routing_quality_section, blend_bases_section, noise_channel_section, scans_gt_section)
