@@ -189,16 +189,10 @@ def route_cases_between(files: list[list[dict]], cuts: list[float]) -> list[dict
     return out
 
 
-def quality_rows(low_rows: list[dict], high_rows: list[dict], threshold: float) -> list[dict]:
-    """Per test mesh and level, the routed mean ``angular_error`` and how many draws went low;
-    then the bars on the routed cases."""
-    return quality_rows_between([low_rows, high_rows], [threshold])
-
-
 def quality_rows_between(files: list[list[dict]], cuts: list[float]) -> list[dict]:
-    """:func:`quality_rows` for several files between ``cuts`` (:func:`route_cases_between`): per
-    test mesh and level the routed mean, the draws sent to the first file (``routed_low``) and to
-    each (``routed_to``); then the bars. Rows carry ``threshold``: the cut with two files, the
+    """The test cases of ``files`` routed between ``cuts`` (:func:`route_cases_between`): per test
+    mesh and level the routed mean ``angular_error``, the draws sent to the first file
+    (``routed_low``) and to each (``routed_to``); then the bars on the routed cases. Rows carry ``threshold``: the cut with two files, the
     cuts joined by "/" with more."""
     routed = route_cases_between(files, cuts)
     tag = cuts[0] if len(cuts) == 1 else "/".join(f"{c:g}" for c in cuts)
