@@ -146,6 +146,9 @@ def main(argv=None) -> int:
     parser.add_argument("--name", type=result_name, default="refinement_train")
     args = parser.parse_args(argv)
     if args.by_level:
+        if args.model or args.first_stage or args.split != "train":
+            parser.error("--by-level reads the files it names and runs no model: leave out --model, --first-stage "
+                         "and --split")
         missing = [n for n in args.by_level if not (RESULTS / f"{n}.json").is_file()]
         if missing or args.name == "refinement_train":
             parser.error(f"no results file {', '.join(missing)}" if missing else

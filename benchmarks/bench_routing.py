@@ -55,6 +55,7 @@ from experiments.configs import get_config
 from jaxdenoise import noise_level, pipeline, training
 
 METRIC = "validation_raw_deg"
+DEFAULT_THRESHOLDS = (0.6, 0.8, 1.0, 1.2)
 AFTER_UPDATE = "validation_after_update_deg"
 
 
@@ -222,7 +223,8 @@ def main(argv=None) -> int:
     parser.add_argument("--high", type=model_and_passes, help="with --levels: the model at or above it")
     parser.add_argument("--after-update", action="store_true",
                         help="with --levels: route the errors of the mesh after the vertex update, not the raw normals")
-    parser.add_argument("--thresholds", type=thresholds, default=thresholds("0.6,0.8,1.0,1.2"))
+    parser.add_argument("--thresholds", type=thresholds, help="readings to route at, one routing each "
+                        f"(default {','.join(f'{t:g}' for t in DEFAULT_THRESHOLDS)})")
     parser.add_argument("--cuts", type=thresholds,
                         help="with --quality and more than two files: the readings between them, ascending")
     parser.add_argument("--name", type=result_name, default="routing")
@@ -231,6 +233,11 @@ def main(argv=None) -> int:
         parser.error("--low and --high name models of a --levels file; --quality names its two files")
     if args.quality and args.after_update:
         parser.error("--after-update routes a --levels file; a --quality file's errors are the mesh's already")
+    if args.quality and len(args.quality) < 2:
+        parser.error("--quality routes two or more files")
+    if args.quality and len(args.quality) > 2 and args.thresholds is not None:
+        parser.error("three or more --quality files are routed once, between --cuts; --thresholds is for two")
+    args.thresholds = list(DEFAULT_THRESHOLDS) if args.thresholds is None else args.thresholds
     if args.quality and len(args.quality) != 2 and (args.cuts is None or len(args.cuts) != len(args.quality) - 1
                                                     or args.cuts != sorted(args.cuts)):
         parser.error(f"{len(args.quality)} --quality files need --cuts with {len(args.quality) - 1} ascending readings")

@@ -121,6 +121,9 @@ def main(argv=None) -> int:
     first, adaptive = None, refinement.ADAPTIVE
     if args.first_stage is not None:
         first_params, first_config, first_about = model_and_about(args.first_stage)
+        if config.multi_scale or first_config.multi_scale:
+            parser.error("a cascade of multi-scale networks: this benchmark runs a cascade with the single-scale "
+                         "update of denoise's default")
         first, about = (first_params, first_config), {**about, "first_stage": first_about}
         if args.adaptive_from:
             adaptive = chosen_adaptive(args.adaptive_from)

@@ -14,8 +14,8 @@ import datetime
 import json
 import os
 import platform
-import shlex
 import re
+import shlex
 import statistics
 import sys
 import time

@@ -65,3 +65,17 @@ def test_by_level_each_case_takes_the_setting_its_file_chose_for_its_share():
         rows += [{"metric": "angular_error", "mesh": mesh, "level": level, "refinement": k, "value": v}
                  for k, v in ((label(flat), flat_error), (label(general), general_error), ("none", none))]
     assert level_means(rows) == {"n1": {"adaptive": 2.0, "none": 5.5}, "n3": {"adaptive": 2.0, "none": 8.0}}
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["--by-level", "refinement_train", "--name", "x", "--model", "m.msgpack"], "runs no model"),
+    (["--by-level", "refinement_train", "--name", "x", "--split", "fit"], "runs no model"),
+    (["--by-level", "refinement_train"], "give --name"),
+    (["--by-level", "no_such_refinement_file", "--name", "x"], "no results file"),
+])
+def test_by_level_usage_errors_are_refused_before_any_work(argv, says, capsys):
+    from benchmarks import bench_refinement
+
+    with pytest.raises(SystemExit) as stop:
+        bench_refinement.main(argv)
+    assert stop.value.code == 2 and says in capsys.readouterr().err

@@ -176,6 +176,8 @@ def test_three_test_files_split_the_cases_between_two_cuts(monkeypatch):
     (["--quality", "a", "b", "c"], "3 --quality files need --cuts with 2 ascending readings"),
     (["--quality", "a", "b", "c", "--cuts", "1,0.5"], "need --cuts with 2 ascending"),
     (["--quality", "a", "b", "--cuts", "0.5"], "--cuts routes three or more"),
+    (["--quality", "a"], "--quality routes two or more files"),
+    (["--quality", "a", "b", "c", "--cuts", "0.5,1", "--thresholds", "0.7"], "--thresholds is for two"),
 ])
 def test_cuts_must_fit_the_files(argv, says, capsys):
     with pytest.raises(SystemExit) as stop:
