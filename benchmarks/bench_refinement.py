@@ -28,7 +28,10 @@ With ``--by-level``, nothing is run: the files of earlier runs are read, and eac
 the adaptive rule its file chose and with no refinement, per level (rows
 ``adaptive_angular_error_level_mean`` and ``none_angular_error_level_mean``, one per file and
 level), so that two models' pipelines can be weighed level by level where their refinements were
-chosen, without a test-set look.
+chosen, without a test-set look. Also per level: the adaptive rule chosen on that level's cases
+alone, and leaving one mesh out, that per-level rule against the file's one rule for all levels
+(rows ``level_rule_*`` and ``adaptive_angular_error_level_mean_left_out``): what a refinement that
+knew the noise level, at most what one by the noise reading could, would gain.
 
 Writes ``benchmarks/results/NAME.json`` (default NAME: refinement_train).
 """
@@ -119,6 +122,43 @@ def level_means(rows: list[dict]) -> dict[str, dict[str, float]]:
             for level in sorted(picked)}
 
 
+def level_rules(rows: list[dict]) -> dict[str, dict]:
+    """Whether a refinement that also knows the noise level would pay, on a refinement file's
+    cases: per level, the adaptive rule chosen on that level's cases alone (``level_rule``, its
+    mean there; ``threshold``, ``flat``, ``general``), and leaving one mesh out, the mean over the
+    level's cases of that per-level rule (``level_rule_left_out``) and of the one rule for all
+    levels (``adaptive_left_out``), each chosen without the mesh it scores. The level is what the
+    benchmark drew, so this is the most a rule by the noise reading could gain."""
+    shares = {(r["mesh"], r["level"]): r["value"] for r in rows if r["metric"] == "flat_share"}
+    errors, setting_of = defaultdict(dict), {}
+    for r in rows:
+        if r["metric"] == "angular_error":
+            errors[r["mesh"], r["level"]][r["refinement"]] = r["value"]
+            setting_of[r["refinement"]] = None if r["refinement"] == "none" else {k: r[k] for k in GRID}
+    cases = sorted(shares)
+    labels = list(errors[cases[0]])
+    table = np.array([[errors[case][name] for name in labels] for case in cases])
+    share = np.array([shares[case] for case in cases])
+    meshes, levels = np.array([c[0] for c in cases]), np.array([c[1] for c in cases])
+    out = {}
+    for level in sorted(set(levels)):
+        here = levels == level
+        threshold, flat, general = best_adaptive(table[here], share[here])
+        level_rule = adaptive_errors(table[here], share[here], threshold, flat, general)
+        per_level, overall = [], []
+        for name in sorted(set(meshes[here])):
+            case = here & (meshes == name)
+            chosen = here & (meshes != name)
+            per_level.append(adaptive_errors(table[case], share[case], *best_adaptive(table[chosen], share[chosen])))
+            others = meshes != name
+            overall.append(adaptive_errors(table[case], share[case], *best_adaptive(table[others], share[others])))
+        out[level] = {"level_rule": float(level_rule.mean()), "threshold": threshold,
+                      "flat": setting_of[labels[flat]], "general": setting_of[labels[general]],
+                      "level_rule_left_out": float(np.concatenate(per_level).mean()),
+                      "adaptive_left_out": float(np.concatenate(overall).mean())}
+    return out
+
+
 def by_level_main(names: list[str], out_name: str) -> int:
     rows = []
     for name in names:
@@ -130,6 +170,17 @@ def by_level_main(names: list[str], out_name: str) -> int:
                       "faces": None, "level": level}
                      for kind, value in means.items()]
             print(f"{name:40s} {level}  adaptive {means['adaptive']:.3f}  none {means['none']:.3f}")
+        for level, rule in level_rules(found["rows"]).items():
+            common = {"unit": "deg", "file": name, "model": model, "first_stage": found["rows"][0].get("first_stage"),
+                      "mesh": found.get("split"), "faces": None, "level": level}
+            rows += [{"metric": "level_rule_angular_error_level_mean", "value": rule["level_rule"],
+                      "threshold": rule["threshold"], "flat": rule["flat"], "general": rule["general"], **common},
+                     {"metric": "level_rule_angular_error_level_mean_left_out", "value": rule["level_rule_left_out"],
+                      **common},
+                     {"metric": "adaptive_angular_error_level_mean_left_out", "value": rule["adaptive_left_out"],
+                      **common}]
+            print(f"{name:40s} {level}  a rule for this level {rule['level_rule']:.3f}, leaving a mesh out "
+                  f"{rule['level_rule_left_out']:.3f} against one rule for all {rule['adaptive_left_out']:.3f}")
     path = write_results(out_name, rows, {"files": names})
     print(f"wrote {path}")
     return 0

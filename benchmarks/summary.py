@@ -313,10 +313,20 @@ def refinement_by_level_section() -> list[str]:
     levels = list(dict.fromkeys(r["level"] for r in rows))
     body = [[f"`{name}`"] + [f"{value(rows, metric=f'{kind}_angular_error_level_mean', file=name, level=level):.3f}"
                              for kind in ("adaptive", "none") for level in levels] for name in result["files"]]
-    return section("The refinements chosen on the training meshes, by level", "refinement_by_level", result,
-                   "Each file's cases (the training meshes, one draw per level) at the adaptive rule that file "
-                   "chose, and with no refinement; mean angular error (degrees).") + table(
+    out = section("The refinements chosen on the training meshes, by level", "refinement_by_level", result,
+                  "Each file's cases (the training meshes, one draw per level) at the adaptive rule that file "
+                  "chose, and with no refinement; mean angular error (degrees).") + table(
         ["file"] + [f"{kind} {level}" for kind in ("adaptive", "none") for level in levels], body)
+    if not any(r["metric"] == "level_rule_angular_error_level_mean_left_out" for r in rows):
+        return out
+    left_out = [[f"`{name}`"] + [f"{value(rows, metric=metric, file=name, level=level):.3f}"
+                                 for level in levels for metric in ("adaptive_angular_error_level_mean_left_out",
+                                                                    "level_rule_angular_error_level_mean_left_out")]
+                for name in result["files"]]
+    return out + ["", "Chosen without the mesh scored (leave one mesh out): one rule for all levels against a rule "
+                  "chosen on that level's cases alone, what a refinement that knew the noise level would gain.",
+                  ""] + table(["file"] + [f"{kind} {level}" for level in levels for kind in ("one rule", "per level")],
+                              left_out)
 
 
 def candidate_refinement_section() -> list[str]:

@@ -67,6 +67,28 @@ def test_by_level_each_case_takes_the_setting_its_file_chose_for_its_share():
     assert level_means(rows) == {"n1": {"adaptive": 2.0, "none": 5.5}, "n3": {"adaptive": 2.0, "none": 8.0}}
 
 
+def test_a_rule_per_level_takes_each_level_its_own_setting_where_one_rule_cannot():
+    from benchmarks.bench_refinement import label, level_rules
+
+    light = dict(sigma_spatial=2.0, sigma_range=0.6, normal_iterations=1, vertex_iterations=5)
+    strong = dict(sigma_spatial=2.0, sigma_range=0.3, normal_iterations=3, vertex_iterations=15)
+    # Every case has the same flat share, so one rule for all levels is one setting: strong, whose
+    # sum (2 + 1 per mesh) beats light's (1 + 3). At n1 light is best, at n3 strong.
+    rows = []
+    for mesh in ("a", "b", "c"):
+        for level, light_error, strong_error in (("n1", 1.0, 2.0), ("n3", 3.0, 1.0)):
+            rows.append({"metric": "flat_share", "mesh": mesh, "level": level, "value": 0.5})
+            rows += [{"metric": "angular_error", "mesh": mesh, "level": level, "refinement": label(setting),
+                      "value": value, **(setting or {})}
+                     for setting, value in ((None, 9.0), (light, light_error), (strong, strong_error))]
+    rules = level_rules(rows)
+    assert rules["n1"]["level_rule"] == rules["n1"]["level_rule_left_out"] == 1.0
+    assert rules["n1"]["adaptive_left_out"] == 2.0
+    assert rules["n3"]["level_rule"] == rules["n3"]["adaptive_left_out"] == 1.0
+    # One share for all: every case lies above the threshold, so the flat setting is the level's.
+    assert rules["n1"]["flat"] == light and rules["n3"]["flat"] == strong
+
+
 @pytest.mark.parametrize("argv, says", [
     (["--by-level", "refinement_train", "--name", "x", "--model", "m.msgpack"], "runs no model"),
     (["--by-level", "refinement_train", "--name", "x", "--split", "fit"], "runs no model"),
