@@ -2,7 +2,7 @@
 :mod:`jaxdenoise.refinement`) on the training meshes, as the tuned baselines choose theirs.
 
     python -m benchmarks.bench_refinement [--model PATH] [--first-stage PATH] [--split train|validation|fit]
-        [--name NAME]
+        [--levels n1 n2 n3] [--name NAME]
     python -m benchmarks.bench_refinement --by-level NAME [NAME ...] --name NAME
 
 Per training mesh and level (one fresh noise draw, the draws of ``bench_inference_options``, which
@@ -22,7 +22,8 @@ score the one left out, over all of them (rows ``*_left_out``).
 
 With ``--first-stage``, a cascade, as ``bench_quality --first-stage`` scores it: that model's
 network and the vertex update run first and ``--model`` runs on their output, so the refinement is
-chosen for what the cascade leaves.
+chosen for what the cascade leaves. With ``--levels``, only those levels' cases (each with the
+draw it has in a full run), as for a model that a router sends only those readings.
 
 With ``--by-level``, nothing is run: the files of earlier runs are read, and each case is scored at
 the adaptive rule its file chose and with no refinement, per level (rows
@@ -192,19 +193,24 @@ def main(argv=None) -> int:
     parser.add_argument("--first-stage", type=Path, help="a cascade's first stage (model file or checkpoint)")
     parser.add_argument("--split", choices=("train", "validation", "fit"), default="train",
                         help="all the training meshes (default), the 3 held back for validation, or the others")
+    parser.add_argument("--levels", nargs="+", choices=LEVELS, default=list(LEVELS),
+                        help="only these noise levels (each keeps its own draw): the refinement of one route")
     parser.add_argument("--by-level", type=result_name, nargs="+", metavar="NAME",
                         help="read these refinement files and score them per level; runs nothing")
     parser.add_argument("--name", type=result_name, default="refinement_train")
     args = parser.parse_args(argv)
     if args.by_level:
-        if args.model or args.first_stage or args.split != "train":
-            parser.error("--by-level reads the files it names and runs no model: leave out --model, --first-stage "
-                         "and --split")
+        if args.model or args.first_stage or args.split != "train" or args.levels != list(LEVELS):
+            parser.error("--by-level reads the files it names and runs no model: leave out --model, --first-stage, "
+                         "--split and --levels")
         missing = [n for n in args.by_level if not (RESULTS / f"{n}.json").is_file()]
         if missing or args.name == "refinement_train":
             parser.error(f"no results file {', '.join(missing)}" if missing else
                          "--by-level writes a file of its own: give --name")
         return by_level_main(args.by_level, args.name)
+    if args.levels != list(LEVELS) and args.name == "refinement_train":
+        parser.error("--levels chooses a refinement for some levels only: give --name (refinement_train holds "
+                     "denoise's, chosen on every level)")
     found = model_and_training_meshes(args.model, args.split)
     if found is None:
         return 0
@@ -224,7 +230,7 @@ def main(argv=None) -> int:
     for name in names:
         original = dataset.load_original(name)
         index, diagonal = metrics.SurfaceIndex(original), metrics.bounding_box_diagonal(original)
-        for level in LEVELS:
+        for level in args.levels:
             noisy = fresh_pairs([(name, original)], level, seed=SEED + LEVELS.index(level), draws=1)[0].noisy
             prepared = mesh.prepare(noisy)
             # A cascade: the second network sees what the first and the update made.
@@ -251,7 +257,7 @@ def main(argv=None) -> int:
             errors.append(line), shares.append(share), groups.append(name)
             print(f"{name:14s} {level}  flat {share:4.2f}  none {line[0]:5.2f}  best {line[best]:5.2f} "
                   f"({label(grid[best])})", flush=True)
-    cases = len(names) * len(LEVELS)
+    cases = len(names) * len(args.levels)
     for k, setting in enumerate(grid):
         angle, distance = sums[k] / cases
         tag = {"refinement": label(setting), **(setting or {}), "mesh": args.split, "faces": None, "level": "all",

@@ -94,6 +94,8 @@ def test_a_rule_per_level_takes_each_level_its_own_setting_where_one_rule_cannot
     (["--by-level", "refinement_train", "--name", "x", "--split", "fit"], "runs no model"),
     (["--by-level", "refinement_train"], "give --name"),
     (["--by-level", "no_such_refinement_file", "--name", "x"], "no results file"),
+    (["--levels", "n2"], "give --name"),
+    (["--by-level", "refinement_train", "--name", "x", "--levels", "n2"], "runs no model"),
 ])
 def test_by_level_usage_errors_are_refused_before_any_work(argv, says, capsys):
     from benchmarks import bench_refinement
