@@ -199,6 +199,8 @@ def quality_section() -> list[str]:
                                 "default"),
                                ("quality_scan_model", "The bundled scan model (`--model scan`) on the same bars", "scan"),
                                ("quality_scans_control", "Its control: the same 600 steps without the scans", None),
+                               ("quality_scans_control_without_refinement", "The control without the refinement",
+                                None),
                                ("quality_continue1200", "The control's stage at 1,200 steps", None),
                                ("quality_stage_clean", "The control's stage with a sixth of the examples clean",
                                 None),
@@ -333,7 +335,8 @@ def candidate_refinement_section() -> list[str]:
     out = [] + refinement_by_level_section()
     for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
                             ("refinement_train_channel", "the control with the noise channel"),
-                            ("refinement_train_bundled_then_cascade", "the bundled model's cascade")):
+                            ("refinement_train_bundled_then_cascade", "the bundled model's cascade"),
+                            ("refinement_train_n2_scans_control", "the control, at n2 only")):
         out += refinement_section(name, title=f"The refinement chosen the same way for a candidate ({candidate})",
                                   adaptive_is="as chosen for that model")
     return out
@@ -605,7 +608,8 @@ def validation_levels_section() -> list[str]:
                                                             "angle stages, by level"),
                         ("validation_levels_bundled_then_cascade", "The bundled model's cascade after the update, "
                                                                    "by level"),
-                        ("validation_levels_cascade_high", "The cascade trained on n2 and n3 only, by level")):
+                        ("validation_levels_cascade_high", "The cascade trained on n2 and n3 only, by level"),
+                        ("validation_levels_stage_n2", "The control's stage on n2 examples only, by level")):
         result = load(name)
         if not result:
             continue
@@ -712,7 +716,8 @@ def routing_quality_section() -> list[str]:
     out = []
     for name in ("routing_quality_winner_x2_bundled", "routing_quality_channel_x2_bundled",
                  "routing_quality_winner_bundled_cascade", "routing_quality_winner_bundled_cascade_without_refinement",
-                 "routing_quality_three", "routing_quality_three_without_refinement"):
+                 "routing_quality_three", "routing_quality_three_without_refinement",
+                 "routing_quality_three_control", "routing_quality_three_control_without_refinement"):
         result = load(name)
         if not result:
             continue
