@@ -50,8 +50,10 @@ import numpy as np
 from benchmarks.bench_inference_options import SEED, model_and_training_meshes
 from benchmarks.common import RESULTS, result_name, write_results
 from benchmarks.quality_bars import LEVELS, after_first_stage, model_and_about
+from experiments.configs import get_config
 from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
+from jaxdenoise.training import split_validation
 
 GRID = dict(sigma_spatial=(1.0, 2.0), sigma_range=(0.3, 0.45, 0.6), normal_iterations=(1, 2, 3),
             vertex_iterations=(5, 15))
@@ -108,11 +110,13 @@ def left_out_means(errors: np.ndarray, shares: np.ndarray, groups: np.ndarray) -
     return float(single.mean()), float(adaptive.mean())
 
 
-def level_means(rows: list[dict]) -> dict[str, dict[str, float]]:
-    """``{level: {"adaptive": mean, "none": mean}}`` over a refinement file's cases: each case at
-    the setting the file's adaptive rule gives its flat share, and with no refinement."""
+def level_means(rows: list[dict], meshes=None) -> dict[str, dict[str, float]]:
+    """``{level: {"adaptive": mean, "none": mean}}`` over a refinement file's cases (of ``meshes``
+    only, where given): each case at the setting the file's adaptive rule gives its flat share,
+    and with no refinement."""
     rule = next(r for r in rows if r["metric"] == "adaptive_angular_error_mean")
-    shares = {(r["mesh"], r["level"]): r["value"] for r in rows if r["metric"] == "flat_share"}
+    shares = {(r["mesh"], r["level"]): r["value"] for r in rows
+              if r["metric"] == "flat_share" and (meshes is None or r["mesh"] in meshes)}
     errors = {(r["mesh"], r["level"], r["refinement"]): r["value"] for r in rows if r["metric"] == "angular_error"}
     picked, plain = defaultdict(list), defaultdict(list)
     for (name, level), share in shares.items():
@@ -160,11 +164,28 @@ def level_rules(rows: list[dict]) -> dict[str, dict]:
     return out
 
 
+def held_back(meshes: list[str]) -> list[str]:
+    """Which of a refinement file's training meshes the bundled config holds back for validation
+    (cad, casting, sheep): the split of their sorted names, which splits as the meshes do."""
+    config = get_config("bundled")
+    return split_validation(sorted(meshes), config.validation_meshes, config.train.seed)[1]
+
+
 def by_level_main(names: list[str], out_name: str) -> int:
     rows = []
     for name in names:
         found = json.loads((RESULTS / f"{name}.json").read_text())
         model = found["rows"][0].get("model")
+        # The same means over the held-back meshes and over the fitted ones: a model fitted longer
+        # on the fitted meshes gains there alone.
+        kept = held_back(found["meshes"])
+        for part, meshes in (("held_back", set(kept)), ("fit", set(found["meshes"]) - set(kept))):
+            for level, means in level_means(found["rows"], meshes).items():
+                rows += [{"metric": f"{kind}_angular_error_level_mean", "value": value, "unit": "deg", "file": name,
+                          "model": model, "first_stage": found["rows"][0].get("first_stage"), "mesh": part,
+                          "meshes": len(meshes), "faces": None, "level": level}
+                         for kind, value in means.items()]
+                print(f"{name:40s} {level}  {part:9s} adaptive {means['adaptive']:.3f}  none {means['none']:.3f}")
         for level, means in level_means(found["rows"]).items():
             rows += [{"metric": f"{kind}_angular_error_level_mean", "value": value, "unit": "deg", "file": name,
                       "model": model, "first_stage": found["rows"][0].get("first_stage"), "mesh": found.get("split"),

@@ -313,12 +313,23 @@ def refinement_by_level_section() -> list[str]:
         return []
     rows = result["rows"]
     levels = list(dict.fromkeys(r["level"] for r in rows))
-    body = [[f"`{name}`"] + [f"{value(rows, metric=f'{kind}_angular_error_level_mean', file=name, level=level):.3f}"
+    body = [[f"`{name}`"] + [f"{value(rows, metric=f'{kind}_angular_error_level_mean', file=name, level=level, mesh='train'):.3f}"
                              for kind in ("adaptive", "none") for level in levels] for name in result["files"]]
     out = section("The refinements chosen on the training meshes, by level", "refinement_by_level", result,
                   "Each file's cases (the training meshes, one draw per level) at the adaptive rule that file "
                   "chose, and with no refinement; mean angular error (degrees).") + table(
         ["file"] + [f"{kind} {level}" for kind in ("adaptive", "none") for level in levels], body)
+    if any(r["mesh"] == "held_back" for r in rows):
+        parts = [[f"`{name}`"] + [f"{value(rows, metric=f'{kind}_angular_error_level_mean', file=name, level=level, mesh=part):.3f}"
+                                  for part in ("held_back", "fit") for kind in ("adaptive", "none")]
+                 for name in result["files"] for level in levels
+                 if pick(rows, file=name, level=level, mesh="held_back")]
+        labels = [f"`{name}` {level}" for name in result["files"] for level in levels
+                  if pick(rows, file=name, level=level, mesh="held_back")]
+        out += ["", "The same over the three meshes held back from training (cad, casting, sheep) and over the 21 "
+                "fitted ones: a model fitted longer on the fitted meshes gains there alone.", ""] + table(
+            ["file, level", "held back, adaptive", "held back, none", "fitted, adaptive", "fitted, none"],
+            [[label] + row[1:] for label, row in zip(labels, parts)])
     if not any(r["metric"] == "level_rule_angular_error_level_mean_left_out" for r in rows):
         return out
     left_out = [[f"`{name}`"] + [f"{value(rows, metric=metric, file=name, level=level):.3f}"
@@ -717,7 +728,8 @@ def routing_quality_section() -> list[str]:
     for name in ("routing_quality_winner_x2_bundled", "routing_quality_channel_x2_bundled",
                  "routing_quality_winner_bundled_cascade", "routing_quality_winner_bundled_cascade_without_refinement",
                  "routing_quality_three", "routing_quality_three_without_refinement",
-                 "routing_quality_three_control", "routing_quality_three_control_without_refinement"):
+                 "routing_quality_three_control", "routing_quality_three_control_without_refinement",
+                 "routing_quality_three_stage_clean"):
         result = load(name)
         if not result:
             continue

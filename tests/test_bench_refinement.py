@@ -65,6 +65,18 @@ def test_by_level_each_case_takes_the_setting_its_file_chose_for_its_share():
         rows += [{"metric": "angular_error", "mesh": mesh, "level": level, "refinement": k, "value": v}
                  for k, v in ((label(flat), flat_error), (label(general), general_error), ("none", none))]
     assert level_means(rows) == {"n1": {"adaptive": 2.0, "none": 5.5}, "n3": {"adaptive": 2.0, "none": 8.0}}
+    # Over some meshes only: the bunny's n1 case alone.
+    assert level_means(rows, {"bunny"}) == {"n1": {"adaptive": 3.0, "none": 5.0}}
+
+
+def test_the_held_back_meshes_are_the_ones_training_holds_back():
+    from benchmarks.bench_refinement import held_back
+
+    # The 24 CNR training meshes in any order: the split goes by sorted name, as the loader's.
+    names = ["abc_00000006", "abc_00007974", "airplane", "arm", "broken_bullet", "bumpy_cube", "bumpy_sphere", "bunny",
+             "cad", "camelhead", "casting", "cheburashka", "dragon", "elephant", "face", "fandisk", "homer", "horse",
+             "julius", "max_planck", "rockerarm", "sheep", "spot", "three_holes"]
+    assert held_back(names[::-1]) == ["cad", "casting", "sheep"]
 
 
 def test_a_rule_per_level_takes_each_level_its_own_setting_where_one_rule_cannot():
