@@ -9,6 +9,7 @@ Numpy does everything whose sizes depend on the data; JAX sees padded, bucketed 
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
 from concurrent.futures import ThreadPoolExecutor
@@ -20,8 +21,8 @@ import jax
 import numpy as np
 import trimesh
 
-from jaxdenoise import (facet_graph, features, frame, graph, mesh, noise_level, patches, refinement, unet, vertex_update,
-                        view, weights)
+from jaxdenoise import (facet_graph, features, frame, graph, mesh, noise_level, patches, refinement, routing, unet,
+                        vertex_update, view, weights)
 from jaxdenoise.options import DENOISE_ITERATIONS, FRAME_AVERAGING, DenoiseOptions
 
 __all__ = ["DENOISE_ITERATIONS", "FRAME_AVERAGING", "DenoiseOptions", "MultiScaleNormals", "Progress", "apply_network",
@@ -65,7 +66,11 @@ def denoise(
     the network, and one whose every face has an edge on its boundary (a strip one triangle
     wide, scattered triangles: the loose fringe of a scan), which has no surface inside.
     """
-    params, config = weights.resolve(params, config)
+    # The bundled default is routed by the input's noise reading (jaxdenoise.routing); a caller's
+    # own network is one route of one stage.
+    routed = params is None
+    if not routed:
+        params, config = weights.resolve(params, config)
     options = DenoiseOptions() if options is None else options
     report = progress or (lambda stage, done, total: None)
     # Each face once: copies add nothing and would crowd the network's neighbourhoods.
@@ -83,24 +88,36 @@ def denoise(
     # runs on a second thread while the network runs: JAX computes asynchronously, and numpy
     # releases the interpreter in its heavy loops, so the two overlap on a multi-core machine.
     with ThreadPoolExecutor(max_workers=1) as pool:
-        # A network with the noise channel needs the estimate first; the bound then reuses it.
-        needed = options.noise_bound is not None or config.noise_channel
+        # The route and a network with the noise channel need the estimate first; the bound then
+        # reuses it.
+        needed = options.noise_bound is not None or routed or config.noise_channel
         sigma = pool.submit(noise_level.noise_sigma, prepared.vertices, prepared.faces) if needed else None
         graphs = pool.submit(facet_graph.extended_and_dual, prepared.faces) if options.refinement != "none" else None
-        known = sigma.result() if config.noise_channel else None
-        if config.multi_scale:  # paper 6.5: every level's normals, the coarsest first
+        if routed:
+            route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces, sigma.result()))
+            networks, adaptive = routing.stages(route), route.adaptive
+        else:
+            networks, adaptive = ((params, config),), refinement.ADAPTIVE
+        known = sigma.result() if networks[0][1].noise_channel else None
+        if config is not None and config.multi_scale and not routed:  # paper 6.5: every level's normals
             levels = predict_multiscale(prepared, params, config, options, progress=progress, sigma=known)
             vertices = vertex_update.multiscale_update(prepared.vertices, prepared.faces, levels.normals,
                                                        levels.clusters, options.multiscale_iterations, direction=rays)
         else:
-            normals = predict_normals(prepared, params, config, options, progress=progress, sigma=known)
-            vertices = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals,
-                                                     iterations=options.iterations, direction=rays)
+            seen = prepared
+            # Each network sees the mesh the one before it and the update left (a cascade).
+            for k, (stage_params, stage_config) in enumerate(networks):
+                normals = predict_normals(seen, stage_params, stage_config, options, progress=progress,
+                                          sigma=known if k == 0 else None)
+                vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, normals,
+                                                         iterations=options.iterations, direction=rays)
+                seen = dataclasses.replace(prepared, vertices=np.asarray(vertices))
         report("vertex update", 1, 1)
         # The rays hold for the refinement too: a depth map's vertex is known across its ray. The
         # noise bound only shortens each displacement, so it keeps vertices on their rays as well.
         vertices = refinement.run(options.refinement, vertices, prepared.faces,
-                                  graphs=None if graphs is None else graphs.result(), direction=rays)
+                                  graphs=None if graphs is None else graphs.result(), direction=rays,
+                                  adaptive=adaptive)
         report("refinement", 1, 1)
         if options.noise_bound is not None:  # do no harm: no vertex moves further than the input's noise explains
             vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound,

@@ -79,6 +79,15 @@ def bundled_bytes(model: str = "default") -> bytes | None:
     return resource.read_bytes() if resource.is_file() else None
 
 
+def bundled_file_model(name: str) -> tuple[dict, UNetConfig]:
+    """``(params, config)`` of the file ``name`` in ``jaxdenoise/weights/`` (a route's network,
+    :mod:`jaxdenoise.routing`)."""
+    resource = resources.files("jaxdenoise").joinpath("weights", name)
+    if not resource.is_file():
+        raise WeightsError(f"the bundled network {name} is not shipped with this version")
+    return model_from_bytes(resource.read_bytes(), f"the bundled {name}")
+
+
 def bundled_model(model: str = "default") -> tuple[dict, UNetConfig] | None:
     """The bundled model ``model``'s ``(params, config)``, or None where this version ships none."""
     data = bundled_bytes(model)

@@ -1,0 +1,72 @@
+"""Which networks denoise a mesh: the bundled default picks them by how noisy the input reads.
+
+No one network of this project is best at every noise level (``experiments/FINDINGS.md``, "The
+research program for creases"). A network that keeps clean creases exactly is best at low noise
+and behind at n3; a short stage from the bundled model is best at n2; a second network run on the
+bundled model's output (a cascade, as GCN-Denoiser cascades networks) is best at n3 and beyond. So
+the default reads the input's noise first (:func:`jaxdenoise.noise_level.noise_channel`: near 0
+on a clean mesh, about 1 at the paper's n2) and sends the mesh down one route:
+
+    reading < 0.7          low:    the crease network
+    0.7 <= reading < 1.1   middle: the short stage
+    1.1 <= reading         high:   the bundled network, the vertex update, then the second network
+
+The cuts come from the training meshes' readings, which separate the levels (n2 0.82-1.03, n3
+1.18-1.41; ``bench_noise_channel``), not from the test set. Each route ends with the adaptive
+refinement chosen for its output on the training meshes. A caller's own network (``params``) is
+one route of one stage.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+from jaxdenoise import refinement, unet, weights
+
+# The adaptive refinement chosen for the cascade's output on the training meshes
+# (benchmarks/results/refinement_train_bundled_then_cascade.json; a test ties the two).
+CASCADE_ADAPTIVE = dict(threshold=0.454, flat=refinement.ADAPTIVE["flat"], general=refinement.ADAPTIVE["general"])
+
+
+@dataclass(frozen=True)
+class Route:
+    """One way through the pipeline: readings in ``[previous route's below, below)`` take it.
+
+    Attributes:
+      name: how results and progress name it.
+      below: the reading it ends at (inf for the last route).
+      files: bundled model files in ``jaxdenoise/weights/``, run in turn, each network followed by
+        the vertex update; the next one sees the mesh the previous one left.
+      adaptive: the adaptive refinement's threshold and settings for this route's output.
+    """
+    name: str
+    below: float
+    files: tuple[str, ...]
+    adaptive: dict
+
+
+ROUTES = (
+    Route("low", 0.7, ("low_noise.msgpack",), refinement.ADAPTIVE),
+    Route("middle", 1.1, ("middle_noise.msgpack",), refinement.ADAPTIVE),
+    Route("high", math.inf, (weights.BUNDLED, "high_noise_second.msgpack"), CASCADE_ADAPTIVE),
+)
+
+
+def route_for(reading: float, routes: tuple[Route, ...] = ROUTES) -> Route:
+    """The route whose range holds ``reading`` (a reading equal to a cut goes above it)."""
+    if not math.isfinite(reading) or reading < 0:
+        raise ValueError(f"a noise reading is a number >= 0, got {reading!r}")
+    return next(route for route in routes if reading < route.below)
+
+
+def stages(route: Route) -> tuple[tuple[dict, unet.UNetConfig], ...]:
+    """``(params, config)`` of each of the route's networks, in the order they run."""
+    return tuple(_bundled(name) for name in route.files)
+
+
+@functools.lru_cache(maxsize=None)
+def _bundled(name: str) -> tuple[dict, unet.UNetConfig]:
+    # Each file is read once per process: a folder of meshes takes the same routes again.
+    return weights.bundled_file_model(name)
