@@ -434,12 +434,19 @@ def _denoise(args) -> int:
 
         from jaxdenoise import io, pipeline, weights
 
-        params, config = weights.load(args.weights, args.model)
+        # The bundled default is routed by each input's noise reading (jaxdenoise.routing): no one
+        # network to pass, denoise loads its route's networks as it needs them.
+        routed = args.weights is None and args.model == "default"
+        params, config = (None, None) if routed else weights.load(args.weights, args.model)
         setup = time.perf_counter() - start
         report.detail(f"jaxdenoise {__version__}, JAX {jax.__version__}: backend {jax.default_backend()}, "
                       f"devices {', '.join(str(d) for d in jax.devices())}")
-        model = str(args.weights) if args.weights is not None else f"the bundled {weights.BUNDLED_MODELS[args.model]}"
-        report.detail(f"model: {model}, sha256 {weights.sha256(args.weights, args.model)}; import and load {setup:.2f} s")
+        if routed:
+            report.detail(f"model: the bundled default, routed by the noise reading; import {setup:.2f} s")
+        else:
+            model = str(args.weights) if args.weights is not None else f"the bundled {weights.BUNDLED_MODELS[args.model]}"
+            report.detail(f"model: {model}, sha256 {weights.sha256(args.weights, args.model)}; "
+                          f"import and load {setup:.2f} s")
         for job in jobs:
             try:
                 _one(job, params, config, options, io, pipeline, report, stdout)

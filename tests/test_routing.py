@@ -1,0 +1,69 @@
+"""The bundled default's routes (:mod:`jaxdenoise.routing`): the cuts, the networks each route
+runs, the refinement each route ends with, and that ``denoise`` without a network of the
+caller's runs exactly its route's stages."""
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from jaxdenoise import denoise, mesh, noise, noise_level, pipeline, refinement, routing, vertex_update
+
+RESULTS = Path(__file__).resolve().parent.parent / "benchmarks" / "results"
+
+
+@pytest.mark.parametrize("reading, name", [(0.0, "low"), (0.69, "low"), (0.7, "middle"), (1.0, "middle"),
+                                           (1.1, "high"), (5.0, "high")])
+def test_a_reading_takes_the_route_whose_range_holds_it_and_a_cut_goes_above(reading, name):
+    assert routing.route_for(reading).name == name
+
+
+@pytest.mark.parametrize("reading", [-0.1, math.nan, math.inf])
+def test_a_reading_that_is_not_a_noise_level_is_refused(reading):
+    with pytest.raises(ValueError, match="noise reading"):
+        routing.route_for(reading)
+
+
+def test_the_routes_cover_every_reading_in_order():
+    cuts = [route.below for route in routing.ROUTES]
+    assert cuts == sorted(cuts) and cuts[-1] == math.inf
+
+
+def test_every_route_s_networks_are_shipped_and_single_scale():
+    for route in routing.ROUTES:
+        networks = routing.stages(route)
+        assert len(networks) == len(route.files)
+        assert not any(config.multi_scale for _, config in networks)
+
+
+def test_the_cascade_s_refinement_is_the_one_chosen_for_it_on_the_training_meshes():
+    rows = json.loads((RESULTS / "refinement_train_bundled_then_cascade.json").read_text())["rows"]
+    chosen = next(r for r in rows if r["metric"] == "adaptive_angular_error_mean")
+    high = routing.ROUTES[-1].adaptive
+    assert high["threshold"] == pytest.approx(chosen["threshold"], abs=5e-4)
+    assert (high["flat"], high["general"]) == (chosen["flat"], chosen["general"])
+    assert routing.ROUTES[0].adaptive is routing.ROUTES[1].adaptive is refinement.ADAPTIVE
+
+
+@pytest.mark.parametrize("level, name", [("n1", "low"), ("n2", "middle"), ("n3", "high")])
+def test_the_default_runs_its_route_s_stages_then_its_refinement(level, name):
+    # A sphere reads 0.47 / 0.87 / 1.21 at the three levels: one route each.
+    noisy = noise.add_noise(trimesh.creation.icosphere(subdivisions=3), level, seed=0)
+    prepared = mesh.prepare(noisy).without_repeated_faces()
+    sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces)
+    route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces, sigma))
+    assert route.name == name
+    options = pipeline.DenoiseOptions(noise_bound=None)
+    seen = prepared
+    for k, (params, config) in enumerate(routing.stages(route)):
+        normals = pipeline.predict_normals(seen, params, config, options, sigma=sigma if k == 0 else None)
+        moved = vertex_update.update_vertices(seen.vertices, prepared.faces, normals, iterations=options.iterations)
+        seen = dataclasses.replace(prepared, vertices=np.asarray(moved))
+    expected = refinement.refine_adaptive(seen.vertices, prepared.faces, adaptive=route.adaptive)
+    got = denoise(noisy, options=options)
+    np.testing.assert_allclose(np.asarray(got.vertices), prepared.to_trimesh(expected, np.asarray(noisy.faces)).vertices,
+                               atol=1e-9)
