@@ -27,6 +27,11 @@ BUNDLED = "model.msgpack"
 BUNDLED_MODELS = dict(zip(MODELS, (BUNDLED, "scan.msgpack")))
 
 
+NO_WEIGHTS = ("no trained weights are bundled with this version of jaxdenoise: pass a model file "
+              "(jaxdenoise.weights.load_model(path)), or for an untrained network "
+              "jaxdenoise.unet.init_params(jax.random.key(0), jaxdenoise.unet.UNetConfig())")
+
+
 class WeightsError(ValueError):
     """A weights file that is missing, unreadable, or not a jaxdenoise model."""
 
@@ -72,20 +77,26 @@ def _bundled_file(model: str) -> str:
     return BUNDLED_MODELS[model]
 
 
+def _resource_bytes(name: str) -> bytes | None:
+    """The bytes of ``jaxdenoise/weights/NAME``, or None where this version does not ship it."""
+    resource = resources.files("jaxdenoise").joinpath("weights", name)
+    return resource.read_bytes() if resource.is_file() else None
+
+
 def bundled_bytes(model: str = "default") -> bytes | None:
     """The bytes of the bundled model ``model`` (:data:`BUNDLED_MODELS`), or None where this
     version does not ship it."""
-    resource = resources.files("jaxdenoise").joinpath("weights", _bundled_file(model))
-    return resource.read_bytes() if resource.is_file() else None
+    return _resource_bytes(_bundled_file(model))
 
 
 def bundled_file_model(name: str) -> tuple[dict, UNetConfig]:
     """``(params, config)`` of the file ``name`` in ``jaxdenoise/weights/`` (a route's network,
     :mod:`jaxdenoise.routing`)."""
-    resource = resources.files("jaxdenoise").joinpath("weights", name)
-    if not resource.is_file():
-        raise WeightsError(f"the bundled network {name} is not shipped with this version")
-    return model_from_bytes(resource.read_bytes(), f"the bundled {name}")
+    data = _resource_bytes(name)
+    if data is None:
+        raise WeightsError(NO_WEIGHTS if name == BUNDLED or _resource_bytes(BUNDLED) is None
+                           else f"the bundled network {name} is not shipped with this version")
+    return model_from_bytes(data, f"the bundled {name}")
 
 
 def bundled_model(model: str = "default") -> tuple[dict, UNetConfig] | None:
@@ -103,11 +114,7 @@ def load(path: str | os.PathLike | None = None, model: str = "default") -> tuple
     if bundled is None and model != "default":
         raise WeightsError(f"the bundled model {model!r} ({_bundled_file(model)}) is not shipped with this version")
     if bundled is None:
-        raise WeightsError(
-            "no trained weights are bundled with this version of jaxdenoise: pass a model file "
-            "(jaxdenoise.weights.load_model(path)), or for an untrained network "
-            "jaxdenoise.unet.init_params(jax.random.key(0), jaxdenoise.unet.UNetConfig())"
-        )
+        raise WeightsError(NO_WEIGHTS)
     return bundled
 
 

@@ -120,11 +120,14 @@ def test_a_clean_low_poly_mesh_comes_back_within_the_targets(shape):
     moved, angle = harm(out, shape)
     assert moved <= 0.005 and angle <= 1.0, (moved, angle)
     np.testing.assert_array_equal(shape.vertices, kept)
-    # The bound is what keeps it: without it the network's normals bend the shape (meshes below
-    # mesh.MIN_COMPONENT_FACES come back unchanged anyway, too small for the network).
+    # For a network that blurs creases, the bound is what keeps it: without it the bundled
+    # network's normals bend the shape (meshes below mesh.MIN_COMPONENT_FACES come back unchanged
+    # anyway, too small for the network). The default's low-noise route keeps it even unbounded.
     if len(shape.faces) >= mesh.MIN_COMPONENT_FACES:
-        unbounded = harm(pipeline.denoise(shape, options=DenoiseOptions(noise_bound=None)), shape)
+        unbounded = harm(pipeline.denoise(shape, *weights.load(), DenoiseOptions(noise_bound=None)), shape)
         assert unbounded[0] > 0.01, unbounded
+        routed = harm(pipeline.denoise(shape, options=DenoiseOptions(noise_bound=None)), shape)
+        assert routed[0] <= 0.005 and routed[1] <= 1.0, routed
 
 
 @needs_model

@@ -79,9 +79,12 @@ def test_returns_a_new_mesh_with_the_same_faces_and_leaves_the_input_alone(param
 
 
 def test_without_parameters_or_bundled_weights_it_says_none_are_bundled(monkeypatch):
-    monkeypatch.setattr(pipeline.weights, "bundled_model", lambda model="default": None)
+    # A checkout without jaxdenoise/weights/: no bundled file at all, the routes' networks included.
+    monkeypatch.setattr(pipeline.weights, "_resource_bytes", lambda name: None)
+    pipeline.routing._bundled.cache_clear()
     with pytest.raises(ValueError, match="no trained weights are bundled"):
         jaxdenoise.denoise(trimesh.creation.icosphere(1))
+    pipeline.routing._bundled.cache_clear()
 
 
 def test_the_shipped_weights_denoise_lowers_the_error_of_a_noisy_shape():

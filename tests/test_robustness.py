@@ -44,10 +44,12 @@ def diagonal(vertices, faces):
 
 
 def flips(before, after, faces):
-    """Faces whose normal turned by more than 90 degrees (faces with no normal left out)."""
-    n0, _ = jm.face_normals_and_areas(before, faces)
+    """Faces whose normal turned by more than 90 degrees. Faces with no normal are left out, and
+    so are faces of no area in ``before`` (a sliver whose corner lies on its opposite edge), whose
+    normal is rounding error: its turn changes no surface."""
+    n0, a0 = jm.face_normals_and_areas(before, faces)
     n1, _ = jm.face_normals_and_areas(after, faces)
-    has = (np.linalg.norm(n0, axis=1) > 0) & (np.linalg.norm(n1, axis=1) > 0)
+    has = (np.linalg.norm(n0, axis=1) > 0) & (np.linalg.norm(n1, axis=1) > 0) & (a0 > 1e-9 * a0.mean())
     return int((np.einsum("ij,ij->i", n0, n1)[has] < 0).sum())
 
 
