@@ -36,7 +36,7 @@ import numpy as np
 from benchmarks.common import RESULTS, meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import LEVELS, after_first_stage, bars, model_and_about, test_seed, tuned_params
 from experiments.evaluation import bars_table
-from jaxdenoise import baselines, mesh, metrics, noise_level, pipeline, refinement, vertex_update
+from jaxdenoise import baselines, mesh, metrics, noise_level, pipeline, refinement, routing, vertex_update, weights
 from jaxdenoise.datasets import CNRDataset
 
 
@@ -69,7 +69,15 @@ def main(argv=None) -> int:
         parser.error(f"--iterations must be >= 0, got {args.iterations}")
     options = pipeline.DenoiseOptions(iterations=args.iterations, frame_averaging=args.frame_averaging,
                                       refinement=args.refinement)
+    # The bundled default routes each case by its noise reading (jaxdenoise.routing), as denoise does.
+    routed = args.model is None and args.first_stage is None
+    if routed and args.adaptive_from is not None:
+        parser.error("--adaptive-from goes with --model: the bundled default's routes have their own refinements")
     params, config, about = model_and_about(args.model)
+    if routed:
+        about = {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)",
+                 "sha256": {name: weights.sha256_of_bundled_file(name) for route in routing.ROUTES
+                            for name in route.files}}
     described = about["model"]
     if config.multi_scale:
         parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "
@@ -94,15 +102,22 @@ def main(argv=None) -> int:
         # What denoise does, with the raw normals kept for scoring: one network pass, not two.
         start = time.perf_counter()
         prepared = mesh.prepare(noisy)
-        # A cascade: the second network sees what the first and the update made.
-        seen = prepared if first is None else after_first_stage(prepared, first, options)
-        raw = pipeline.predict_normals(seen, params, config, options)
+        if routed:  # the route's networks in turn, each on what the one before and the update left
+            route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces))
+            *front, (last_params, last_config) = routing.stages(route)
+            route_adaptive = route.adaptive
+        else:  # a cascade: the second network sees what the first and the update made
+            front, last_params, last_config, route_adaptive = ([] if first is None else [first]), params, config, adaptive
+        seen = prepared
+        for stage in front:
+            seen = after_first_stage(seen, stage, options)
+        raw = pipeline.predict_normals(seen, last_params, last_config, options)
         vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, raw, iterations=options.iterations)
         update_seconds = time.perf_counter() - start
         # What the adaptive refinement decides on (recorded for every refinement, outside the timing).
         flat = refinement.flat_share(vertices, prepared.faces)
         start_refinement = time.perf_counter()
-        vertices = refinement.run(options.refinement, vertices, prepared.faces, adaptive=adaptive)
+        vertices = refinement.run(options.refinement, vertices, prepared.faces, adaptive=route_adaptive)
         sigma = None  # the input's noise estimate, measured once for the bound and the reading
         if options.noise_bound is not None:  # as denoise does: do no harm
             sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces)
@@ -114,7 +129,8 @@ def main(argv=None) -> int:
         # Where the errors lie: the share of faces off by more than 10 degrees, ours and bilateral's.
         ours = metrics.angular_errors(result, original)
         classic = metrics.angular_errors(bilateral(noisy, **bilateral_params[level]), original)
-        common = {"mesh": name, "faces": len(original.faces), "level": level, "draw": draw, "source": source}
+        common = {"mesh": name, "faces": len(original.faces), "level": level, "draw": draw, "source": source,
+                  **({"route": route.name} if routed else {})}
         values = {
             "angular_error_noisy": (metrics.mean_angular_error(noisy, original), "deg"),
             "angular_error_raw_normals": (float(metrics.angular_errors_of_normals(raw, truth).mean()), "deg"),

@@ -118,6 +118,9 @@ def main(argv=None) -> int:
     if args.adaptive_from and args.first_stage is None:
         parser.error("--adaptive-from goes with --first-stage")
     params, config, about = model_and_about(args.model)
+    if args.model is None and args.first_stage is None:  # the bundled default: denoise routes each draw
+        params, config = None, None
+        about = {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)"}
     first, adaptive = None, refinement.ADAPTIVE
     if args.first_stage is not None:
         first_params, first_config, first_about = model_and_about(args.first_stage)

@@ -99,6 +99,14 @@ def bundled_file_model(name: str) -> tuple[dict, UNetConfig]:
     return model_from_bytes(data, f"the bundled {name}")
 
 
+def sha256_of_bundled_file(name: str) -> str:
+    """The SHA-256 of ``jaxdenoise/weights/NAME`` (a route's network)."""
+    data = _resource_bytes(name)
+    if data is None:
+        raise WeightsError(f"the bundled network {name} is not shipped with this version")
+    return hashlib.sha256(data).hexdigest()
+
+
 def bundled_model(model: str = "default") -> tuple[dict, UNetConfig] | None:
     """The bundled model ``model``'s ``(params, config)``, or None where this version ships none."""
     data = bundled_bytes(model)
