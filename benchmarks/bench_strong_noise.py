@@ -18,7 +18,9 @@ the refinement (``--adaptive-from NAME``: the adaptive rule ``bench_refinement``
 cascade) and the noise bound measured on the noisy input, as ``denoise`` does.
 
 Writes ``benchmarks/results/NAME.json`` (default NAME: strong_noise): one ``angular_error`` and
-``vertex_distance`` row per method and case, then ``bar_strong_noise_vs_bilateral`` rows (the
+``vertex_distance`` row per method and case, one ``noise_reading`` row per case (what
+:func:`jaxdenoise.noise_level.noise_channel` reads on the noisy input, by which a router would
+send it), then ``bar_strong_noise_vs_bilateral`` rows (the
 mean over meshes of per-mesh means; one for each pipeline, with ``met``) and per-mesh
 ``mean_angular_error`` rows.
 """
@@ -154,7 +156,11 @@ def main(argv=None) -> int:
                 rows.append({"metric": "vertex_distance", "value": distance, "unit": "bbox_diagonal", "method": method,
                              **common})
                 line.append(f"{method} {angular:6.2f}")
-            print(f"{name:12s} {pair.draw}  " + "  ".join(line), flush=True)
+            # What the noise channel reads on the input: a router by the reading sends this draw by it.
+            prepared = mesh.prepare(pair.noisy)
+            reading = noise_level.noise_channel(prepared.vertices, prepared.faces)
+            rows.append({"metric": "noise_reading", "value": reading, "unit": "n2_noise", "method": "noisy", **common})
+            print(f"{name:12s} {pair.draw}  " + "  ".join(line) + f"  reading {reading:.2f}", flush=True)
     rows += bar_rows(rows, args.strength)
     for r in rows:
         if r["metric"] == "bar_strong_noise_vs_bilateral":
