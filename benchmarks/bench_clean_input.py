@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import meshes_or_say_why, result_name, subset, write_results
-from benchmarks.quality_bars import model_and_about, test_seed
-from jaxdenoise import facet_graph, mesh, metrics, pipeline
+from benchmarks.quality_bars import after_first_stage, model_and_about, test_seed
+from jaxdenoise import facet_graph, mesh, metrics, noise_level, pipeline, routing
 from jaxdenoise.datasets import CNRDataset
 
 
@@ -40,7 +40,15 @@ def normals_graph_and_creases(original) -> tuple[np.ndarray, facet_graph.FacetGr
 
 
 def raw_errors(params, config, noisy, truth_normals) -> np.ndarray:
-    normals = pipeline.predict_normals(mesh.prepare(noisy), params, config)
+    """The raw normals' errors of one network, or (``params`` None) of the bundled default: the
+    last network of the route the input's reading picks, on what the ones before it left."""
+    prepared = mesh.prepare(noisy)
+    if params is None:
+        route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces))
+        *front, (params, config) = routing.stages(route)
+        for stage in front:
+            prepared = after_first_stage(prepared, stage, pipeline.DenoiseOptions())
+    normals = pipeline.predict_normals(prepared, params, config)
     return metrics.angular_errors_of_normals(normals, truth_normals)
 
 
@@ -62,7 +70,10 @@ def main(argv=None) -> int:
     except ValueError as error:
         parser.error(str(error))
     models = []  # (params, config, what the rows say of the model)
-    for path in args.models or [None]:
+    if not args.models:  # the bundled default, routed as denoise routes it
+        models.append((None, None, {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)",
+                                    "sha256": None, "head_sees_normal": None}))
+    for path in args.models or []:
         params, config, about = model_and_about(path)
         models.append((params, config, {**about, "head_sees_normal": config.head_sees_normal}))
     rows = []
