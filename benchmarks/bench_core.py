@@ -106,19 +106,20 @@ def bench_mesh(name: str, m: trimesh.Trimesh, repeats: int, params, config) -> l
 
 
 def peak_memory_of_denoise(path: str, patch_faces: int) -> dict:
-    """Runs ``denoise`` twice in a fresh process (with no disk cache, so the first run compiles);
-    returns both times and the process's peak RSS."""
+    """Runs ``denoise`` with the bundled default twice in a fresh process (with no disk cache, so
+    the first run compiles); returns both times, the process's peak RSS and the route the mesh's
+    noise reading took (:mod:`jaxdenoise.routing`: one network or two)."""
     code = (
-        "import json, resource, time, jax, trimesh\n"
-        "from jaxdenoise import unet\n"
+        "import json, resource, time, trimesh\n"
+        "from jaxdenoise import mesh, noise_level, routing\n"
         "from jaxdenoise.pipeline import DenoiseOptions, denoise\n"
         f"m = trimesh.load({path!r}, process=False, force='mesh')\n"
-        "config = unet.UNetConfig()\n"
-        "params = unet.init_params(jax.random.key(0), config)\n"
         f"options = DenoiseOptions(patch_faces={patch_faces})\n"
-        "t = time.perf_counter(); denoise(m, params, config, options); cold = time.perf_counter() - t\n"
-        "t = time.perf_counter(); denoise(m, params, config, options); warm = time.perf_counter() - t\n"
-        "print(json.dumps({'cold': cold, 'warm': warm,"
+        "t = time.perf_counter(); denoise(m, options=options); cold = time.perf_counter() - t\n"
+        "t = time.perf_counter(); denoise(m, options=options); warm = time.perf_counter() - t\n"
+        "p = mesh.prepare(m)\n"
+        "route = routing.route_for(noise_level.noise_channel(p.vertices, p.faces)).name\n"
+        "print(json.dumps({'cold': cold, 'warm': warm, 'route': route,"
         " 'peak_rss_gib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}))\n"
     )
     env = {**os.environ, "JAXDENOISE_CACHE": "off"}
@@ -151,9 +152,8 @@ PHASES = (
     "from jaxdenoise import io, pipeline, weights\n"
     "t = time.perf_counter(); phases = {'import': t - start}\n"
     "m = io.load_mesh(sys.argv[1]); phases['load_mesh'] = time.perf_counter() - t\n"
-    "t = time.perf_counter(); params, config = weights.load(); phases['load_model'] = time.perf_counter() - t\n"
-    "t = time.perf_counter(); pipeline.denoise(m, params, config); phases['first_denoise'] = time.perf_counter() - t\n"
-    "t = time.perf_counter(); pipeline.denoise(m, params, config); phases['second_denoise'] = time.perf_counter() - t\n"
+    "t = time.perf_counter(); pipeline.denoise(m); phases['first_denoise'] = time.perf_counter() - t\n"
+    "t = time.perf_counter(); pipeline.denoise(m); phases['second_denoise'] = time.perf_counter() - t\n"
     "print(json.dumps(phases))\n"
 )
 
@@ -211,7 +211,7 @@ def user_rows(root: Path, names: list[str], repeats: int) -> list[dict]:
             rows.append({"metric": metric, "value": float(value), "unit": unit, "mesh": name, "faces": n,
                          "model": "bundled", **extra})
 
-        t_warm, _ = median_seconds(lambda: denoise(m, params, config), repeats=repeats)
+        t_warm, _ = median_seconds(lambda: denoise(m), repeats=repeats)
         row("denoise_warm_bundled", t_warm, what="denoise(mesh) with its defaults in a warm process")
         if n <= DenoiseOptions().patch_faces:
             stages = [denoise_stages(m, params, config) for _ in range(repeats + 1)][1:]
@@ -258,7 +258,7 @@ def main(argv=None):
                 ("peak_rss_gib", "denoise_peak_rss", "GiB"),
             ):
                 rows.append({"metric": metric, "value": whole[key], "unit": unit, "mesh": name,
-                             "faces": len(m.faces), "patch_faces": patch_faces})
+                             "faces": len(m.faces), "patch_faces": patch_faces, "route": whole["route"]})
         for r in rows:
             if r["mesh"] == name:
                 print(f"  {r['metric']:<26} {r['value']:10.3f} {r['unit']}  {r.get('patch_faces', '')}")
