@@ -117,7 +117,7 @@ def main(argv=None) -> int:
                        "seconds": time.perf_counter() - start})
         print(f"tuned {baseline.name:12s} {result.score:6.2f} deg {result.params} edges {result.edges}", flush=True)
 
-    models = {"bundled": weights.load()}
+    models = {"bundled": (None, None)}  # the bundled default: denoise routes each scan by its noise reading
     if args.scan_model.is_file():
         models["scan_model"] = weights.load(args.scan_model)
     else:
