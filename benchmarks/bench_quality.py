@@ -36,7 +36,7 @@ import numpy as np
 from benchmarks.common import RESULTS, meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import LEVELS, after_first_stage, bars, model_and_about, test_seed, tuned_params
 from experiments.evaluation import bars_table
-from jaxdenoise import baselines, mesh, metrics, noise_level, pipeline, refinement, routing, vertex_update, weights
+from jaxdenoise import baselines, mesh, metrics, noise_level, pipeline, refinement, routing, vertex_update
 from jaxdenoise.datasets import CNRDataset
 
 
@@ -76,8 +76,7 @@ def main(argv=None) -> int:
     params, config, about = model_and_about(args.model)
     if routed:
         about = {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)",
-                 "sha256": {name: weights.sha256_of_bundled_file(name) for route in routing.ROUTES
-                            for name in route.files}}
+                 "sha256": routing.hashes()}
     described = about["model"]
     if config.multi_scale:
         parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "

@@ -35,7 +35,7 @@ import numpy as np
 
 from benchmarks.common import REPO, meshes_or_say_why, write_results
 from jaxdenoise import baselines as jb
-from jaxdenoise import mesh, noise_level, pipeline, routing, scans, weights
+from jaxdenoise import mesh, noise_level, pipeline, scans, weights
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.metrics import SurfaceIndex, bounding_box_diagonal, mean_angular_error
 from jaxdenoise.options import DenoiseOptions
@@ -117,7 +117,7 @@ def main(argv=None) -> int:
                        "seconds": time.perf_counter() - start})
         print(f"tuned {baseline.name:12s} {result.score:6.2f} deg {result.params} edges {result.edges}", flush=True)
 
-    models = {"bundled": (None, None)}  # the bundled default: denoise routes each scan by its noise reading
+    models = {"bundled": weights.load()}
     if args.scan_model.is_file():
         models["scan_model"] = weights.load(args.scan_model)
     else:
@@ -175,8 +175,7 @@ def main(argv=None) -> int:
             means[(f"{m}_depth_only", "vertex_distance")] < means[(f"{m}_free", "vertex_distance")] for m in models)
     extra = {"tuning": {"train_meshes": list(TUNE_MESHES), "views": 2, "seed": TUNE_SEED, "results": tuning},
              "test": {"views": args.views, "seed": TEST_SEED, "settings": scans.ScanSettings().__dict__},
-             "models": {name: ({f: weights.sha256_of_bundled_file(f) for route in routing.ROUTES for f in route.files}
-                     if name == "bundled" else weights.sha256(args.scan_model)) for name in models},
+             "models": {name: weights.sha256(None if name == "bundled" else args.scan_model) for name in models},
              "bars": bars,
              "terrace_rule": terrace_rule(estimates)}
     path = write_results("scans_gt", rows, extra)

@@ -17,7 +17,7 @@ from benchmarks.bench_refinement import label as setting_label
 from benchmarks.common import REPO, RESULTS
 from benchmarks.quality_bars import LEVELS
 from experiments.evaluation import bars_table
-from jaxdenoise import weights
+from jaxdenoise import routing, weights
 from jaxdenoise.options import FRAME_AVERAGING
 
 OUT = REPO / "benchmarks" / "RESULTS.md"
@@ -229,10 +229,16 @@ def quality_section() -> list[str]:
         if not result:
             continue
         sha = result.get("sha256", "")
-        bundled = model is not None and weights.bundled_bytes(model) is not None and sha == weights.sha256(model=model)
-        now = "the file bundled now" if bundled else "not the file bundled now"
+        if isinstance(sha, dict):  # the routed default: every route's file
+            now = "the files bundled now" if sha == routing.hashes() else "not the files bundled now"
+            hashed = "SHA-256 of each route's file in the results file"
+        else:
+            bundled = (model is not None and weights.bundled_bytes(model) is not None
+                       and sha == weights.sha256(model=model))
+            now = "the file bundled now" if bundled else "not the file bundled now"
+            hashed = f"SHA-256 {sha[:12]}"
         out += section(title, name, result,
-                       f"Model: {result['model']} (SHA-256 {sha[:12]}, {now})"
+                       f"Model: {result['model']} ({hashed}, {now})"
                        + (f", behind the first stage {result['first_stage']['model']}" if result.get("first_stage") else "")
                        + "; "
                        f"{result.get('iterations')} vertex-update iterations, frame averaging "
@@ -375,22 +381,24 @@ def clean_input_section(name: str = "clean_input") -> list[str]:
     result = load(name)
     if not result:
         return []
-    bundled = weights.sha256()
-    models = {r["sha256"]: r["model"] for r in result["rows"]}
+    # The bundled default: its routes' files (a dict of hashes), or a single model file's hash.
+    bundled = json.dumps(routing.hashes(), sort_keys=True)
+    as_key = lambda sha: json.dumps(sha, sort_keys=True) if isinstance(sha, dict) else sha  # noqa: E731
+    models = {as_key(r["sha256"]): r["model"] for r in result["rows"]}
     parts = [("clean_input", "clean"), ("n1", "n1")]
     body = []
     for sha, described in models.items():
-        rows = pick(result["rows"], sha256=sha)
+        rows = [r for r in result["rows"] if as_key(r["sha256"]) == sha]
         if name == "clean_input" and sha != bundled:
             continue
         cells = []
         for key, _ in parts:
             for part in ("", "_near_creases", "_away_from_creases"):
                 cells.append(f"{np.mean([r['value'] for r in pick(rows, metric=f'angular_error_raw_normals_{key}{part}')]):.2f}")
-        label = f"bundled ({sha[:12]})" if sha == bundled else f"{described} ({sha[:12]})"
+        label = "the bundled default (routed)" if sha == bundled else f"{described} ({sha[:12]})"
         body.append([label, ", ".join(dict.fromkeys(r["mesh"] for r in rows))] + cells)
-    note = "" if body else " The file holds no rows of the bundled model file."
-    title = "What the bundled model does to clean meshes" if name == "clean_input" else \
+    note = "" if body else " The file holds no rows of the bundled default."
+    title = "What the bundled default does to clean meshes" if name == "clean_input" else \
         f"Clean input, candidate models ({name})"
     return section(title, name, result,
                    "Mean angle (degrees) of the raw normals against the clean mesh's own, over the synthetic test "

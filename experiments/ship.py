@@ -21,7 +21,7 @@ import jax
 import numpy as np
 
 from experiments.evaluation import bars_table, stage_history
-from jaxdenoise import training, weights
+from jaxdenoise import refinement, routing, training, weights
 from jaxdenoise.unet import UNetConfig
 
 PACKAGE_WEIGHTS = Path(__file__).resolve().parent.parent / "jaxdenoise" / "weights"
@@ -84,12 +84,34 @@ def ship(checkpoint: Path, stages: Path = STAGES) -> Path:
     return path
 
 
+# The networks of the default's other routes (jaxdenoise.routing): each file is its source's model
+# file byte for byte (a test checks it), and what trained it.
+ROUTE_SOURCES = {
+    "low_noise.msgpack": (
+        "experiments/checkpoints/research/blend_only_clean_noise_20k/model.msgpack",
+        "the research arm `blend_only_clean_noise_20k` (`experiments/research.py`): from scratch, 20,000 steps on "
+        "5,000-face patches with 2,000 loss faces, the rate cosine-decayed from 1e-3 to 1e-5, a sixth of the "
+        "examples clean; its level-0 head outputs only a learned per-face blend of the face's noisy normal, its "
+        "neighbourhood means and bilateral passes, and it reads the input's noise level "
+        "(`UNetConfig.noise_channel`), so on a clean mesh it returns the input's normals"),
+    "middle_noise.msgpack": (
+        "experiments/checkpoints/scans_control/model.msgpack",
+        "a short stage from `model.msgpack`: 600 steps at 5e-5 (cosine) on 8,000-face patches with the border "
+        "channel (`python -m experiments.synthetic --config scans --set scan_views=0`)"),
+    "high_noise_second.msgpack": (
+        "experiments/checkpoints/cascade/model.msgpack",
+        "`model.msgpack` fine-tuned the same short way on what `model.msgpack` and the vertex update make of "
+        "each example (`python -m experiments.synthetic --config cascade`, `jaxdenoise.training.cascade`)"),
+}
+ROUTE_WORDS = {"low": "below {hi}", "middle": "from {lo} to {hi}", "high": "from {lo}"}
+
 CLEAN_INPUT = QUALITY.parent / "clean_input.json"
 CAD_MESHES = ("joint", "part_Lp", "sharp_sphere")
 
 
-def _crease_sentence(model_sha: str) -> str:
-    """What ``clean_input.json`` measured for these very weights on clean CAD meshes, or nothing."""
+def _crease_sentence(model_sha) -> str:
+    """What ``clean_input.json`` measured for these very weights (a SHA-256, or the routes'
+    ``{file: SHA-256}``) on clean CAD meshes, or nothing."""
     if not CLEAN_INPUT.is_file():
         return ""
     rows = [r for r in json.loads(CLEAN_INPUT.read_text())["rows"]
@@ -146,18 +168,48 @@ def _baseline_ratios(scored: dict | None) -> str:
             f"{' / '.join(levels)})")
 
 
+def _route_lines() -> list[str]:
+    """The routes' table: the readings each takes, its networks in turn, its refinement."""
+    lines = ["| route | noise reading | networks, in turn (each then the vertex update) | then |", "|---|---|---|---|"]
+    low = 0.0
+    for route in routing.ROUTES:
+        when = ROUTE_WORDS[route.name].format(lo=f"{low:g}", hi=f"{route.below:g}")
+        then = ("`denoise`'s adaptive refinement" if route.adaptive is refinement.ADAPTIVE else
+                f"the adaptive refinement chosen for its output (flat-share threshold {route.adaptive['threshold']})")
+        lines.append(f"| {route.name} | {when} | " + ", then ".join(f"`{f}`" for f in route.files) + f" | {then} |")
+        low = route.below
+    return lines
+
+
+def _network_lines(hashes: dict) -> list[str]:
+    lines = []
+    for name in hashes:
+        if name == weights.BUNDLED:
+            what = ("the bundled network (`jaxdenoise.weights.bundled_model()`), the high route's first; its "
+                    "training is below")
+        else:
+            source, what = ROUTE_SOURCES[name]
+            what = f"{what}; from `{source}`"
+        lines.append(f"- `{name}`: {what}. SHA-256 `{hashes[name]}`.")
+    return lines
+
+
 def card() -> str:
     provenance = json.loads((PACKAGE_WEIGHTS / "provenance.json").read_text())
+    hashes = routing.hashes()
     training = provenance["training"]
     model_sha = sha256(PACKAGE_WEIGHTS / weights.BUNDLED)
     stages_file = CHECKPOINTS.parent.parent / provenance["stages"]
     listed = json.loads(stages_file.read_text())
     stages = listed["stages"]
     lines = [
-        "# The shipped model", "",
-        "`model.msgpack`: the parameters and the network configuration of jaxdenoise's default model "
-        "(flax msgpack, no pickle; `jaxdenoise.weights.bundled_model()`).", "",
-        "## Training", "",
+        "# The bundled default", "",
+        "`denoise(mesh)` with no network of the caller's reads the input's noise first "
+        "(`jaxdenoise.noise_level.noise_channel`: near 0 on a clean mesh, about 1 at the paper's n2) and takes one "
+        "route (`jaxdenoise.routing`). The cuts come from the training meshes' readings, which separate the levels "
+        "(n2 0.82-1.03, n3 1.18-1.41). Each file is a flax msgpack model file (no pickle) in `jaxdenoise/weights/`.",
+        "", *_route_lines(), "", "## The networks", "", *_network_lines(hashes), "",
+        "## `model.msgpack`'s training", "",
         "- Data: the 24 originals of `synthetic/train` of the CNR-layout meshes (`../shared/meshes`) with fresh "
         "noise along the normals at n1-n3, levels mixed; where one of the three real noisy training files exists "
         "for the drawn mesh and level (bunny n2, fandisk n3, julius n2), it is used half the time. Held back for "
@@ -195,7 +247,7 @@ def card() -> str:
         "## Test-set numbers", "",
     ]
     scored = json.loads(QUALITY.read_text()) if QUALITY.is_file() else None
-    if scored is not None and scored.get("sha256") != model_sha:
+    if scored is not None and scored.get("sha256") != hashes:
         scored = None  # another model's numbers: never quoted for these weights
     if scored is None:
         lines.append("Not yet measured for these weights: run `python -m benchmarks.bench_quality`, then "
@@ -206,14 +258,15 @@ def card() -> str:
         lines += [f"From `benchmarks/results/quality.json` ({scored['date'][:10]}, `{scored['command']}`): "
                   f"mean angular error after {scored.get('iterations', 60)} vertex-update iterations"
                   + (f" and the {scored_refinement} refinement of `jaxdenoise.refinement`" if refined else "")
-                  + f" (denoise's default{'s' if refined else ''}), degrees; fresh noise is 3 draws per "
+                  + f" (denoise's default{'s' if refined else ''}; each route's own), degrees; fresh noise is 3 draws per "
                   "test mesh and level (the draws the baselines were scored on).", ""]
         lines += bars_table(scored["rows"]) + ["", "Per mesh: `benchmarks/results/quality.md`."]
     lines += ["", "## Limits", "", "- It does not reach the paper's numbers, nor 0.85 times the error of tuned "
               "bilateral normal filtering, the best classic baseline" + _baseline_ratios(scored)
-              + ". It leaves more faces off by over 10 degrees than bilateral filtering (`quality.md`): its "
-              "normals round sharp edges." + _crease_sentence(model_sha),
-              "- " + _length_sentence(stages),
+              + ". At n2 its gain over `model.msgpack` alone is the refinement's, working on the middle network's "
+              "output: without the refinement that network is level with `model.msgpack` there "
+              "(`quality_without_refinement.json`, `experiments/FINDINGS.md`)." + _crease_sentence(hashes),
+              "- `model.msgpack`: " + _length_sentence(stages),
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]
     return "\n".join(lines) + "\n"

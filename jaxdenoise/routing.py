@@ -70,3 +70,9 @@ def stages(route: Route) -> tuple[tuple[dict, unet.UNetConfig], ...]:
 def _bundled(name: str) -> tuple[dict, unet.UNetConfig]:
     # Each file is read once per process: a folder of meshes takes the same routes again.
     return weights.bundled_file_model(name)
+
+
+def hashes() -> dict[str, str]:
+    """``{file: SHA-256}`` of every route's networks: what a result of the default records, so
+    that it is quoted only for these very files."""
+    return {name: weights.sha256_of_bundled_file(name) for route in ROUTES for name in route.files}

@@ -58,3 +58,24 @@ def test_shipping_keeps_the_scored_model_file_when_it_holds_these_weights(tmp_pa
     assert ship.model_bytes(checkpoint, params, wider) == weights.model_to_bytes(params, wider)
     (tmp_path / "model.msgpack").write_bytes(b"not a model")
     assert ship.model_bytes(checkpoint, params, network) == weights.model_to_bytes(params, network)
+
+
+def test_each_route_network_is_its_source_model_file_byte_for_byte():
+    root = ship.CHECKPOINTS.parent.parent
+    for name, (source, _) in ship.ROUTE_SOURCES.items():
+        assert (ship.PACKAGE_WEIGHTS / name).read_bytes() == (root / source).read_bytes(), name
+    shipped = {name for route in ship.routing.ROUTES for name in route.files}
+    assert shipped == set(ship.ROUTE_SOURCES) | {weights.BUNDLED}
+
+
+def test_the_card_names_every_route_and_quotes_scores_only_for_these_files(tmp_path, monkeypatch):
+    text = ship.card()
+    for route in ship.routing.ROUTES:
+        assert f"| {route.name} |" in text
+    for name, sha in ship.routing.hashes().items():
+        assert f"`{name}`" in text and sha in text
+    scored = json.loads(ship.QUALITY.read_text())
+    other = tmp_path / "quality.json"
+    other.write_text(json.dumps({**scored, "sha256": {**scored["sha256"], weights.BUNDLED: "0" * 64}}))
+    monkeypatch.setattr(ship, "QUALITY", other)
+    assert "Not yet measured for these weights" in ship.card()
