@@ -22,7 +22,7 @@ import numpy as np
 
 from benchmarks.common import meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import after_first_stage, model_and_about, test_seed
-from jaxdenoise import facet_graph, mesh, metrics, noise_level, pipeline, routing
+from jaxdenoise import facet_graph, mesh, metrics, pipeline, routing
 from jaxdenoise.datasets import CNRDataset
 
 
@@ -44,7 +44,7 @@ def raw_errors(params, config, noisy, truth_normals) -> np.ndarray:
     last network of the route the input's reading picks, on what the ones before it left."""
     prepared = mesh.prepare(noisy)
     if params is None:
-        route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces))
+        route = routing.route_of(prepared.vertices, prepared.faces)
         *front, (params, config) = routing.stages(route)
         for stage in front:
             prepared = after_first_stage(prepared, stage, pipeline.DenoiseOptions())

@@ -101,8 +101,12 @@ def main(argv=None) -> int:
         # What denoise does, with the raw normals kept for scoring: one network pass, not two.
         start = time.perf_counter()
         prepared = mesh.prepare(noisy)
+        # The input's noise estimate, measured once where denoise needs it (the route, the bound)
+        # and reused for the first network that sees the input and for the reading row.
+        needed = routed or options.noise_bound is not None
+        sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces) if needed else None
         if routed:  # the route's networks in turn, each on what the one before and the update left
-            route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces))
+            route = routing.route_of(prepared.vertices, prepared.faces, sigma)
             *front, (last_params, last_config) = routing.stages(route)
             route_adaptive = route.adaptive
         else:  # a cascade: the second network sees what the first and the update made
@@ -110,16 +114,14 @@ def main(argv=None) -> int:
         seen = prepared
         for stage in front:
             seen = after_first_stage(seen, stage, options)
-        raw = pipeline.predict_normals(seen, last_params, last_config, options)
+        raw = pipeline.predict_normals(seen, last_params, last_config, options, sigma=None if front else sigma)
         vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, raw, iterations=options.iterations)
         update_seconds = time.perf_counter() - start
         # What the adaptive refinement decides on (recorded for every refinement, outside the timing).
         flat = refinement.flat_share(vertices, prepared.faces)
         start_refinement = time.perf_counter()
         vertices = refinement.run(options.refinement, vertices, prepared.faces, adaptive=route_adaptive)
-        sigma = None  # the input's noise estimate, measured once for the bound and the reading
         if options.noise_bound is not None:  # as denoise does: do no harm
-            sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces)
             vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound,
                                                       sigma=sigma)
         result = prepared.to_trimesh(vertices, np.asarray(noisy.faces))

@@ -51,7 +51,7 @@ from benchmarks.bench_inference_options import SEED, model_and_training_meshes
 from benchmarks.common import RESULTS, result_name, write_results
 from benchmarks.quality_bars import LEVELS, after_first_stage, model_and_about
 from experiments.configs import get_config
-from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement, vertex_update
+from jaxdenoise import facet_graph, mesh, metrics, pipeline, refinement
 from jaxdenoise.datasets import CNRDataset, fresh_pairs
 from jaxdenoise.training import split_validation
 
@@ -256,9 +256,7 @@ def main(argv=None) -> int:
             prepared = mesh.prepare(noisy)
             # A cascade: the second network sees what the first and the update made.
             seen = prepared if first is None else after_first_stage(prepared, first, options)
-            normals = pipeline.predict_normals(seen, params, config, options)
-            updated = vertex_update.update_vertices(seen.vertices, prepared.faces, normals,
-                                                    iterations=options.iterations)
+            updated = pipeline.network_stage(seen, params, config, options).vertices
             g = facet_graph.facet_graph(prepared.faces, kind="extended")
             common = {"mesh": name, "faces": len(original.faces), "level": level, **about}
             share = refinement.flat_share(updated, prepared.faces)

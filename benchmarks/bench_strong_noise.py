@@ -39,7 +39,7 @@ from benchmarks.bench_baselines import DEFAULT_TUNE
 from benchmarks.bench_quality import chosen_adaptive
 from benchmarks.common import meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import after_first_stage, model_and_about
-from jaxdenoise import baselines, mesh, noise_level, pipeline, refinement, vertex_update
+from jaxdenoise import baselines, mesh, noise_level, pipeline, refinement
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.metrics import SurfaceIndex, bounding_box_diagonal, mean_angular_error
 
@@ -83,9 +83,7 @@ def cascade_denoise(noisy, first, params, config, options: pipeline.DenoiseOptio
     network and the update, then ``(params, config)``'s and the update, the refinement and the
     noise bound on the noisy input's own noise estimate."""
     prepared = mesh.prepare(noisy)
-    seen = after_first_stage(prepared, first, options)
-    normals = pipeline.predict_normals(seen, params, config, options)
-    vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, normals, iterations=options.iterations)
+    vertices = pipeline.network_stage(after_first_stage(prepared, first, options), params, config, options).vertices
     vertices = refinement.run(options.refinement, vertices, prepared.faces, adaptive=adaptive)
     if options.noise_bound is not None:
         vertices = noise_level.bound_displacement(prepared.vertices, prepared.faces, vertices, options.noise_bound)

@@ -13,7 +13,6 @@ The bars (:func:`bars`):
 
 from __future__ import annotations
 
-import dataclasses
 import json
 from collections import defaultdict
 from pathlib import Path
@@ -21,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from benchmarks.common import RESULTS
-from jaxdenoise import mesh, pipeline, unet, vertex_update, weights
+from jaxdenoise import mesh, pipeline, unet, weights
 from jaxdenoise.training import load_network
 
 LEVELS = ("n1", "n2", "n3")
@@ -52,9 +51,7 @@ def after_first_stage(prepared: mesh.PreparedMesh, first, options: pipeline.Deno
     """``prepared`` with its vertices where a cascade's first stage (``(params, config)``: its
     network, then ``options.iterations`` of the vertex update) leaves them: what the second
     network sees. The faces, the order and the frame are ``prepared``'s."""
-    normals = pipeline.predict_normals(prepared, *first, options)
-    moved = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations)
-    return dataclasses.replace(prepared, vertices=np.asarray(moved))
+    return pipeline.network_stage(prepared, *first, options)
 
 
 def baselines_results() -> dict:

@@ -26,7 +26,8 @@ from jaxdenoise import (facet_graph, features, frame, graph, mesh, noise_level, 
 from jaxdenoise.options import DENOISE_ITERATIONS, FRAME_AVERAGING, DenoiseOptions
 
 __all__ = ["DENOISE_ITERATIONS", "FRAME_AVERAGING", "DenoiseOptions", "MultiScaleNormals", "Progress", "apply_network",
-           "averaged_outputs", "denoise", "enable_compilation_cache", "predict_multiscale", "predict_normals",
+           "averaged_outputs", "denoise", "enable_compilation_cache", "network_stage", "predict_multiscale",
+           "predict_normals",
            "viewing_rays"]
 
 Progress = Callable[[str, int, int], None]
@@ -94,24 +95,23 @@ def denoise(
         sigma = pool.submit(noise_level.noise_sigma, prepared.vertices, prepared.faces) if needed else None
         graphs = pool.submit(facet_graph.extended_and_dual, prepared.faces) if options.refinement != "none" else None
         if routed:
-            route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces, sigma.result()))
+            route = routing.route_of(prepared.vertices, prepared.faces, sigma.result())
             networks, adaptive = routing.stages(route), route.adaptive
         else:
             networks, adaptive = ((params, config),), refinement.ADAPTIVE
         known = sigma.result() if networks[0][1].noise_channel else None
-        if config is not None and config.multi_scale and not routed:  # paper 6.5: every level's normals
+        if not routed and config.multi_scale:  # paper 6.5: every level's normals, the coarsest first
             levels = predict_multiscale(prepared, params, config, options, progress=progress, sigma=known)
             vertices = vertex_update.multiscale_update(prepared.vertices, prepared.faces, levels.normals,
                                                        levels.clusters, options.multiscale_iterations, direction=rays)
         else:
             seen = prepared
-            # Each network sees the mesh the one before it and the update left (a cascade).
+            # Each network sees the mesh the one before it and the update left (a cascade); only
+            # the first sees the input, whose noise estimate is known.
             for k, (stage_params, stage_config) in enumerate(networks):
-                normals = predict_normals(seen, stage_params, stage_config, options, progress=progress,
-                                          sigma=known if k == 0 else None)
-                vertices = vertex_update.update_vertices(seen.vertices, prepared.faces, normals,
-                                                         iterations=options.iterations, direction=rays)
-                seen = dataclasses.replace(prepared, vertices=np.asarray(vertices))
+                seen = network_stage(seen, stage_params, stage_config, options, progress=progress,
+                                     sigma=known if k == 0 else None, direction=rays)
+            vertices = seen.vertices
         report("vertex update", 1, 1)
         # The rays hold for the refinement too: a depth map's vertex is known across its ray. The
         # noise bound only shortens each displacement, so it keeps vertices on their rays as well.
@@ -125,6 +125,19 @@ def denoise(
             report("noise bound", 1, 1)
     # Vertices on no face and in parts too small for the network come back exactly as they were.
     return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces), np.asarray(mesh_in.vertices))
+
+
+def network_stage(prepared: mesh.PreparedMesh, params, config: unet.UNetConfig, options: DenoiseOptions, *,
+                  progress: Progress | None = None, sigma: float | None = None,
+                  direction: np.ndarray | None = None) -> mesh.PreparedMesh:
+    """``prepared`` with its vertices where one network and ``options.iterations`` of the vertex
+    update leave them: one stage of a route (a cascade's next network sees this). The faces, their
+    order and the frame stay ``prepared``'s; ``progress``, ``sigma``: as in :func:`predict_normals`;
+    ``direction``: viewing rays the update keeps each vertex on."""
+    normals = predict_normals(prepared, params, config, options, progress=progress, sigma=sigma)
+    moved = vertex_update.update_vertices(prepared.vertices, prepared.faces, normals, iterations=options.iterations,
+                                          direction=direction)
+    return dataclasses.replace(prepared, vertices=np.asarray(moved))
 
 
 def _unchanged(mesh_in: trimesh.Trimesh) -> trimesh.Trimesh:

@@ -23,7 +23,7 @@ import functools
 import math
 from dataclasses import dataclass
 
-from jaxdenoise import refinement, unet, weights
+from jaxdenoise import noise_level, refinement, unet, weights
 
 # The adaptive refinement chosen for the cascade's output on the training meshes
 # (benchmarks/results/refinement_train_bundled_then_cascade.json; a test ties the two).
@@ -59,6 +59,12 @@ def route_for(reading: float, routes: tuple[Route, ...] = ROUTES) -> Route:
     if not math.isfinite(reading) or reading < 0:
         raise ValueError(f"a noise reading is a number >= 0, got {reading!r}")
     return next(route for route in routes if reading < route.below)
+
+
+def route_of(vertices, faces, sigma: float | None = None) -> Route:
+    """The route of a mesh (prepared, :func:`jaxdenoise.mesh.prepare`) by its noise reading;
+    ``sigma``: its :func:`jaxdenoise.noise_level.noise_sigma`, where the caller has it."""
+    return route_for(noise_level.noise_channel(vertices, faces, sigma))
 
 
 def stages(route: Route) -> tuple[tuple[dict, unet.UNetConfig], ...]:

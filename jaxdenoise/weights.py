@@ -89,22 +89,24 @@ def bundled_bytes(model: str = "default") -> bytes | None:
     return _resource_bytes(_bundled_file(model))
 
 
-def bundled_file_model(name: str) -> tuple[dict, UNetConfig]:
-    """``(params, config)`` of the file ``name`` in ``jaxdenoise/weights/`` (a route's network,
-    :mod:`jaxdenoise.routing`)."""
+def _shipped_bytes(name: str) -> bytes:
+    """The bytes of ``jaxdenoise/weights/NAME`` (a route's network, :mod:`jaxdenoise.routing`);
+    WeightsError where it is missing (:data:`NO_WEIGHTS` where no weights are shipped at all)."""
     data = _resource_bytes(name)
     if data is None:
         raise WeightsError(NO_WEIGHTS if name == BUNDLED or _resource_bytes(BUNDLED) is None
                            else f"the bundled network {name} is not shipped with this version")
-    return model_from_bytes(data, f"the bundled {name}")
+    return data
+
+
+def bundled_file_model(name: str) -> tuple[dict, UNetConfig]:
+    """``(params, config)`` of the file ``name`` in ``jaxdenoise/weights/``."""
+    return model_from_bytes(_shipped_bytes(name), f"the bundled {name}")
 
 
 def sha256_of_bundled_file(name: str) -> str:
-    """The SHA-256 of ``jaxdenoise/weights/NAME`` (a route's network)."""
-    data = _resource_bytes(name)
-    if data is None:
-        raise WeightsError(f"the bundled network {name} is not shipped with this version")
-    return hashlib.sha256(data).hexdigest()
+    """The SHA-256 of ``jaxdenoise/weights/NAME``."""
+    return hashlib.sha256(_shipped_bytes(name)).hexdigest()
 
 
 def bundled_model(model: str = "default") -> tuple[dict, UNetConfig] | None:
