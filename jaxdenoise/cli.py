@@ -511,7 +511,10 @@ def _demo(args) -> int:
     # The one command that needs the evaluation modules (shapes, noise, scores), loaded only here.
     from jaxdenoise import demo, weights
 
-    return demo.run(args.out, args.faces, args.seed, options, *weights.load(args.weights, args.model))
+    # As for denoise: the bundled default is routed (params None), any other model runs alone.
+    routed = args.weights is None and args.model == "default"
+    model = (None, None) if routed else weights.load(args.weights, args.model)
+    return demo.run(args.out, args.faces, args.seed, options, *model)
 
 
 def _model_card_summary() -> list[str]:

@@ -408,6 +408,16 @@ def test_demo_writes_meshes_and_a_picture(tmp_path, model_file, capsys):
     assert "mean angular error of face normals: noisy" in capsys.readouterr().out
 
 
+def test_the_demo_s_default_is_denoise_s_routed_default(tmp_path, capsys):
+    from jaxdenoise import io, noise, pipeline, procedural
+
+    assert cli.main(["demo", "--out", str(tmp_path), "--faces", "2000", "--iterations", "5"]) == 0
+    _, clean = procedural.procedural_mesh("cad", n_faces=2000, seed=0)
+    expected = pipeline.denoise(noise.add_noise(clean, "n2", seed=0), options=pipeline.DenoiseOptions(iterations=5))
+    written = io.load_mesh(tmp_path / "denoised.ply")
+    np.testing.assert_allclose(written.vertices, expected.vertices, atol=1e-5)
+
+
 def test_a_bundled_model_is_chosen_by_name_and_never_with_a_weights_file(tmp_path, model_file, capsys):
     for argv, message in ((["--model", "scan", "--weights", model_file], "not allowed with argument --model"),
                           (["--model", "nope"], "invalid choice: 'nope'")):
