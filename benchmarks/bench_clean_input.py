@@ -72,7 +72,8 @@ def main(argv=None) -> int:
     models = []  # (params, config, what the rows say of the model)
     if not args.models:  # the bundled default, routed as denoise routes it
         models.append((None, None, {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)",
-                                    "sha256": routing.hashes(), "head_sees_normal": None}))
+                                    "sha256": routing.hashes(), "routes": routing.described(),
+                                    "head_sees_normal": None}))
     for path in args.models or []:
         params, config, about = model_and_about(path)
         models.append((params, config, {**about, "head_sees_normal": config.head_sees_normal}))

@@ -76,7 +76,7 @@ def main(argv=None) -> int:
     params, config, about = model_and_about(args.model)
     if routed:
         about = {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)",
-                 "sha256": routing.hashes()}
+                 "sha256": routing.hashes(), "routes": routing.described()}
     described = about["model"]
     if config.multi_scale:
         parser.error(f"{described}: a multi-scale network; this benchmark scores the single-scale update of "

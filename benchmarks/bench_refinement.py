@@ -32,7 +32,9 @@ level), so that two models' pipelines can be weighed level by level where their 
 chosen, without a test-set look. Also per level: the adaptive rule chosen on that level's cases
 alone, and leaving one mesh out, that per-level rule against the file's one rule for all levels
 (rows ``level_rule_*`` and ``adaptive_angular_error_level_mean_left_out``): what a refinement that
-knew the noise level, at most what one by the noise reading could, would gain.
+knew the noise level, at most what one by the noise reading could, would gain. And per level, the
+mean at :data:`jaxdenoise.refinement.ADAPTIVE` (``product_rule_*``), denoise's rule for a network
+it was not chosen for.
 
 Writes ``benchmarks/results/NAME.json`` (default NAME: refinement_train).
 """
@@ -57,12 +59,17 @@ from jaxdenoise.training import split_validation
 
 GRID = dict(sigma_spatial=(1.0, 2.0), sigma_range=(0.3, 0.45, 0.6), normal_iterations=(1, 2, 3),
             vertex_iterations=(5, 15))
+# GRID chose settings on its edges in every parameter (ADAPTIVE's flat setting: the widest spatial
+# Gaussian, the narrowest range, the most iterations of both kinds), so the optimum may lie beyond
+# them: the wide grid holds GRID and goes one step past each edge.
+GRID_WIDE = dict(sigma_spatial=(1.0, 2.0, 4.0), sigma_range=(0.2, 0.3, 0.45, 0.6, 0.8),
+                 normal_iterations=(1, 2, 3, 5), vertex_iterations=(5, 15, 30))
 
 
-def settings() -> list[dict | None]:
-    """``None`` (no refinement) then every combination of :data:`GRID`."""
-    keys = list(GRID)
-    return [None] + [dict(zip(keys, values)) for values in itertools.product(*(GRID[k] for k in keys))]
+def settings(grid: dict = GRID) -> list[dict | None]:
+    """``None`` (no refinement) then every combination of ``grid``."""
+    keys = list(grid)
+    return [None] + [dict(zip(keys, values)) for values in itertools.product(*(grid[k] for k in keys))]
 
 
 def label(setting: dict | None) -> str:
@@ -157,7 +164,13 @@ def level_rules(rows: list[dict]) -> dict[str, dict]:
             per_level.append(adaptive_errors(table[case], share[case], *best_adaptive(table[chosen], share[chosen])))
             others = meshes != name
             overall.append(adaptive_errors(table[case], share[case], *best_adaptive(table[others], share[others])))
+        # denoise's own rule for a caller's network, which was chosen on another model's outputs:
+        # what a route's rule of its own is weighed against where the route uses that one.
+        product = adaptive_errors(table[here], share[here], refinement.ADAPTIVE["threshold"],
+                                  labels.index(label(refinement.ADAPTIVE["flat"])),
+                                  labels.index(label(refinement.ADAPTIVE["general"])))
         out[level] = {"level_rule": float(level_rule.mean()), "threshold": threshold,
+                      "product_rule": float(product.mean()),
                       "flat": setting_of[labels[flat]], "general": setting_of[labels[general]],
                       "level_rule_left_out": float(np.concatenate(per_level).mean()),
                       "adaptive_left_out": float(np.concatenate(overall).mean())}
@@ -200,9 +213,12 @@ def by_level_main(names: list[str], out_name: str) -> int:
                      {"metric": "level_rule_angular_error_level_mean_left_out", "value": rule["level_rule_left_out"],
                       **common},
                      {"metric": "adaptive_angular_error_level_mean_left_out", "value": rule["adaptive_left_out"],
-                      **common}]
+                      **common},
+                     {"metric": "product_rule_angular_error_level_mean", "value": rule["product_rule"],
+                      "threshold": refinement.ADAPTIVE["threshold"], **common}]
             print(f"{name:40s} {level}  a rule for this level {rule['level_rule']:.3f}, leaving a mesh out "
-                  f"{rule['level_rule_left_out']:.3f} against one rule for all {rule['adaptive_left_out']:.3f}")
+                  f"{rule['level_rule_left_out']:.3f} against one rule for all {rule['adaptive_left_out']:.3f}; "
+                  f"denoise's rule {rule['product_rule']:.3f}")
     path = write_results(out_name, rows, {"files": names})
     print(f"wrote {path}")
     return 0
@@ -218,20 +234,24 @@ def main(argv=None) -> int:
                         help="only these noise levels (each keeps its own draw): the refinement of one route")
     parser.add_argument("--by-level", type=result_name, nargs="+", metavar="NAME",
                         help="read these refinement files and score them per level; runs nothing")
+    parser.add_argument("--grid", choices=("standard", "wide"), default="standard",
+                        help="the settings tried: the standard grid (denoise's rules were chosen on it) or the wide "
+                             "one, a step past each of its edges")
     parser.add_argument("--name", type=result_name, default="refinement_train")
     args = parser.parse_args(argv)
     if args.by_level:
-        if args.model or args.first_stage or args.split != "train" or args.levels != list(LEVELS):
+        if args.model or args.first_stage or args.split != "train" or args.levels != list(LEVELS) \
+                or args.grid != "standard":
             parser.error("--by-level reads the files it names and runs no model: leave out --model, --first-stage, "
-                         "--split and --levels")
+                         "--split, --levels and --grid")
         missing = [n for n in args.by_level if not (RESULTS / f"{n}.json").is_file()]
         if missing or args.name == "refinement_train":
             parser.error(f"no results file {', '.join(missing)}" if missing else
                          "--by-level writes a file of its own: give --name")
         return by_level_main(args.by_level, args.name)
-    if args.levels != list(LEVELS) and args.name == "refinement_train":
-        parser.error("--levels chooses a refinement for some levels only: give --name (refinement_train holds "
-                     "denoise's, chosen on every level)")
+    if (args.levels != list(LEVELS) or args.grid != "standard") and args.name == "refinement_train":
+        parser.error("--levels and --grid choose a refinement some other way: give --name (refinement_train holds "
+                     "denoise's, chosen on every level of the standard grid)")
     found = model_and_training_meshes(args.model, args.split)
     if found is None:
         return 0
@@ -244,7 +264,8 @@ def main(argv=None) -> int:
         parser.error("a multi-scale network: this benchmark runs the single-scale update of denoise's default")
     dataset = CNRDataset(root / "synthetic", "train")
     options = pipeline.DenoiseOptions(refinement="none")
-    grid = settings()
+    chosen_grid = GRID_WIDE if args.grid == "wide" else GRID
+    grid = settings(chosen_grid)
     rows = []
     sums = np.zeros((len(grid), 2))
     errors, shares, groups = [], [], []
@@ -301,7 +322,7 @@ def main(argv=None) -> int:
     for k in order[:8]:
         print(f"  {sums[k, 0] / cases:6.3f}  {sums[k, 1] / cases * 1e3:6.3f}  {label(grid[k])}")
     print(f"  {sums[0, 0] / cases:6.3f}  {sums[0, 1] / cases * 1e3:6.3f}  none")
-    path = write_results(args.name, rows, {"grid": GRID, "split": args.split, "meshes": names,
+    path = write_results(args.name, rows, {"grid": chosen_grid, "split": args.split, "meshes": names,
                                            "vertex_iterations_before": options.iterations})
     print(f"wrote {path}")
     return 0

@@ -9,7 +9,8 @@ scans (:mod:`jaxdenoise.scans`) of the test meshes.
 2. Evaluation: ``--views`` scans of every ``synthetic/test`` original (seed 2000; 320 x 240,
    Kinect v1 noise along the rays), scored against the clean scan with the same faces: mean
    angular error (degrees) and mean distance of the vertices to the clean scan's surface (over
-   its bounding-box diagonal), for the noisy input, each tuned baseline, the bundled model and
+   its bounding-box diagonal), for the noisy input, each tuned baseline, ``denoise``'s default
+   (routed by the scan's noise reading; its rows name the route), the bundled network alone and
    the scan model (``experiments/configs/scans.py``), each model with free vertex motion and with
    depth-only motion (``DenoiseOptions(camera=...)``: every vertex moves along its ray).
 
@@ -35,7 +36,7 @@ import numpy as np
 
 from benchmarks.common import REPO, meshes_or_say_why, write_results
 from jaxdenoise import baselines as jb
-from jaxdenoise import mesh, noise_level, pipeline, scans, weights
+from jaxdenoise import mesh, noise_level, pipeline, routing, scans, weights
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.metrics import SurfaceIndex, bounding_box_diagonal, mean_angular_error
 from jaxdenoise.options import DenoiseOptions
@@ -117,7 +118,9 @@ def main(argv=None) -> int:
                        "seconds": time.perf_counter() - start})
         print(f"tuned {baseline.name:12s} {result.score:6.2f} deg {result.params} edges {result.edges}", flush=True)
 
-    models = {"bundled": weights.load()}
+    # "default": denoise with no network of the caller's, routed by each scan's noise reading
+    # (jaxdenoise.routing); "bundled": its first network alone, as the rows before the routes were.
+    models = {"default": (None, None), "bundled": weights.load()}
     if args.scan_model.is_file():
         models["scan_model"] = weights.load(args.scan_model)
     else:
@@ -131,9 +134,9 @@ def main(argv=None) -> int:
         index, diagonal = SurfaceIndex(scan.clean), bounding_box_diagonal(scan.clean)
         label = f"{scan.name}_scan{scan.view}"
 
-        def record(method, result, seconds=None):
+        def record(method, result, seconds=None, **more):
             angular, distance = measure(result, scan, index, diagonal)
-            common = {"mesh": label, "faces": len(scan.clean.faces), "method": method}
+            common = {"mesh": label, "faces": len(scan.clean.faces), "method": method, **more}
             rows.append({"metric": "angular_error", "value": angular, "unit": "deg", **common})
             rows.append({"metric": "vertex_distance", "value": distance, "unit": "bbox_diagonal", **common})
             if seconds is not None:
@@ -146,11 +149,14 @@ def main(argv=None) -> int:
             result = baseline(scan.noisy, **tuned[baseline.name])
             record(baseline.name, result, time.perf_counter() - start)
         camera = tuple(float(x) for x in scan.camera_position)
+        prepared = mesh.prepare(scan.noisy).without_repeated_faces()
+        route = routing.route_of(prepared.vertices, prepared.faces).name  # the one denoise takes
         for name, (params, config) in models.items():
             for motion, options in (("free", DenoiseOptions()), ("depth_only", DenoiseOptions(camera=camera))):
                 start = time.perf_counter()
                 result = pipeline.denoise(scan.noisy, params, config, options)
-                record(f"{name}_{motion}", result, time.perf_counter() - start)
+                record(f"{name}_{motion}", result, time.perf_counter() - start,
+                       **({"route": route} if params is None else {}))
 
     estimates = noise_estimate_rows(root)
     rows += estimates
@@ -175,7 +181,8 @@ def main(argv=None) -> int:
             means[(f"{m}_depth_only", "vertex_distance")] < means[(f"{m}_free", "vertex_distance")] for m in models)
     extra = {"tuning": {"train_meshes": list(TUNE_MESHES), "views": 2, "seed": TUNE_SEED, "results": tuning},
              "test": {"views": args.views, "seed": TEST_SEED, "settings": scans.ScanSettings().__dict__},
-             "models": {name: weights.sha256(None if name == "bundled" else args.scan_model) for name in models},
+             "models": {name: routing.hashes() if name == "default" else
+                        weights.sha256(None if name == "bundled" else args.scan_model) for name in models},
              "bars": bars,
              "terrace_rule": terrace_rule(estimates)}
     path = write_results("scans_gt", rows, extra)

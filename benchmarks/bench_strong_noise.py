@@ -39,7 +39,7 @@ from benchmarks.bench_baselines import DEFAULT_TUNE
 from benchmarks.bench_quality import chosen_adaptive
 from benchmarks.common import meshes_or_say_why, result_name, subset, write_results
 from benchmarks.quality_bars import after_first_stage, model_and_about
-from jaxdenoise import baselines, mesh, noise_level, pipeline, refinement
+from jaxdenoise import baselines, mesh, noise_level, pipeline, refinement, routing
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.metrics import SurfaceIndex, bounding_box_diagonal, mean_angular_error
 
@@ -120,7 +120,8 @@ def main(argv=None) -> int:
     params, config, about = model_and_about(args.model)
     if args.model is None and args.first_stage is None:  # the bundled default: denoise routes each draw
         params, config = None, None
-        about = {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)"}
+        about = {"model": "the bundled default, routed by the noise reading (jaxdenoise.routing)",
+                 "sha256": routing.hashes(), "routes": routing.described()}
     first, adaptive = None, refinement.ADAPTIVE
     if args.first_stage is not None:
         first_params, first_config, first_about = model_and_about(args.first_stage)

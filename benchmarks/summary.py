@@ -348,12 +348,36 @@ def refinement_by_level_section() -> list[str]:
                               left_out)
 
 
+def refinement_by_route_section() -> list[str]:
+    result = load("refinement_by_route")
+    if not result:
+        return []
+    rows = pick(result["rows"], mesh="train")
+    body = []
+    for name in result["files"]:
+        level = next(r["level"] for r in rows if r["file"] == name and r["metric"].startswith("level_rule"))
+        rule = pick(rows, file=name, level=level, metric="level_rule_angular_error_level_mean")[0]
+        body.append([f"`{name}`", level, f"{rule['value']:.3f}",
+                     f"{value(rows, file=name, level=level, metric='level_rule_angular_error_level_mean_left_out'):.3f}",
+                     f"{value(rows, file=name, level=level, metric='product_rule_angular_error_level_mean'):.3f}",
+                     f"{rule['threshold']:.3f}"])
+    return section("Each route's refinement, chosen on its own level's training cases", "refinement_by_route", result,
+                   "A route's networks on the training meshes at the level whose readings take that route there; "
+                   "mean angular error (degrees) of the rule chosen on those cases, of the same choice made "
+                   "without the mesh scored, and of denoise's rule (`refinement.ADAPTIVE`, chosen on the "
+                   "bundled model's outputs).") + table(
+        ["file", "level", "own rule", "own rule, mesh left out", "denoise's rule", "own threshold"], body)
+
+
 def candidate_refinement_section() -> list[str]:
-    out = [] + refinement_by_level_section()
+    out = [] + refinement_by_level_section() + refinement_by_route_section()
     for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
                             ("refinement_train_channel", "the control with the noise channel"),
                             ("refinement_train_bundled_then_cascade", "the bundled model's cascade"),
-                            ("refinement_train_n2_scans_control", "the control, at n2 only")):
+                            ("refinement_train_n2_scans_control", "the control, at n2 only"),
+                            ("refinement_train_n1_low", "the low route's network, at n1 only"),
+                            ("refinement_train_n3_cascade", "the high route's cascade, at n3 only"),
+                            ("refinement_train_n2_scans_control_wide", "the control at n2, on the wide grid")):
         out += refinement_section(name, title=f"The refinement chosen the same way for a candidate ({candidate})",
                                   adaptive_is="as chosen for that model")
     return out

@@ -109,13 +109,16 @@ CLEAN_INPUT = QUALITY.parent / "clean_input.json"
 CAD_MESHES = ("joint", "part_Lp", "sharp_sphere")
 
 
-def _crease_sentence(model_sha) -> str:
-    """What ``clean_input.json`` measured for these very weights (a SHA-256, or the routes'
-    ``{file: SHA-256}``) on clean CAD meshes, or nothing."""
+def _crease_sentence() -> str:
+    """What ``clean_input.json`` measured for the default shipped now (its routes' files and
+    refinements) on clean CAD meshes, or nothing."""
     if not CLEAN_INPUT.is_file():
         return ""
-    rows = [r for r in json.loads(CLEAN_INPUT.read_text())["rows"]
-            if r.get("sha256") == model_sha and r["mesh"] in CAD_MESHES]
+    found = json.loads(CLEAN_INPUT.read_text())
+    # The file names each model it scored once (the default with its routes); its rows, by hash.
+    if not any(routing.is_current(about) for about in found.get("models", [])):
+        return ""
+    rows = [r for r in found["rows"] if r.get("sha256") == routing.hashes() and r["mesh"] in CAD_MESHES]
     near = [r["value"] for r in rows if r["metric"] == "angular_error_raw_normals_clean_input_near_creases"]
     away = [r["value"] for r in rows if r["metric"] == "angular_error_raw_normals_clean_input_away_from_creases"]
     if len(near) != len(CAD_MESHES) or len(away) != len(CAD_MESHES):
@@ -175,7 +178,7 @@ def _route_lines() -> list[str]:
     for route in routing.ROUTES:
         when = ROUTE_WORDS[route.name].format(lo=f"{low:g}", hi=f"{route.below:g}")
         then = ("`denoise`'s adaptive refinement" if route.adaptive is refinement.ADAPTIVE else
-                f"the adaptive refinement chosen for its output (flat-share threshold {route.adaptive['threshold']})")
+                f"the adaptive refinement chosen for its output (flat-share threshold {route.adaptive['threshold']:.3f})")
         lines.append(f"| {route.name} | {when} | " + ", then ".join(f"`{f}`" for f in route.files) + f" | {then} |")
         low = route.below
     return lines
@@ -247,8 +250,8 @@ def card() -> str:
         "## Test-set numbers", "",
     ]
     scored = json.loads(QUALITY.read_text()) if QUALITY.is_file() else None
-    if scored is not None and scored.get("sha256") != hashes:
-        scored = None  # another model's numbers: never quoted for these weights
+    if scored is not None and not routing.is_current(scored):
+        scored = None  # another pipeline's numbers (files, cuts or refinements): never quoted for this one
     if scored is None:
         lines.append("Not yet measured for these weights: run `python -m benchmarks.bench_quality`, then "
                      "`python -m experiments.ship --card`.")
@@ -265,7 +268,7 @@ def card() -> str:
               "bilateral normal filtering, the best classic baseline" + _baseline_ratios(scored)
               + ". At n2 its gain over `model.msgpack` alone is the refinement's, working on the middle network's "
               "output: without the refinement that network is level with `model.msgpack` there "
-              "(`quality_without_refinement.json`, `experiments/FINDINGS.md`)." + _crease_sentence(hashes),
+              "(`quality_without_refinement.json`, `experiments/FINDINGS.md`)." + _crease_sentence(),
               "- `model.msgpack`: " + _length_sentence(stages),
               "- Trained on 21 synthetic meshes with Gaussian noise along the normals; scans with other noise "
               "(holes, outliers, depth noise) are outside what it has seen (`benchmarks/results/scans/`)."]

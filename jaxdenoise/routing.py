@@ -20,14 +20,18 @@ one route of one stage.
 from __future__ import annotations
 
 import functools
+import json
 import math
 from dataclasses import dataclass
 
 from jaxdenoise import noise_level, refinement, unet, weights
 
-# The adaptive refinement chosen for the cascade's output on the training meshes
-# (benchmarks/results/refinement_train_bundled_then_cascade.json; a test ties the two).
-CASCADE_ADAPTIVE = dict(threshold=0.454, flat=refinement.ADAPTIVE["flat"], general=refinement.ADAPTIVE["general"])
+# The adaptive refinement chosen for the cascade's output on the training meshes at n3, the only
+# level whose readings take the high route there (benchmarks/results/refinement_train_n3_cascade.json;
+# a test ties the two). It differs from denoise's rule in its general setting's 15 vertex
+# iterations: after two networks, strong noise still leaves the vertices more to settle.
+CASCADE_ADAPTIVE = dict(threshold=0.430, flat=refinement.ADAPTIVE["flat"],
+                        general=dict(refinement.ADAPTIVE["general"], vertex_iterations=15))
 
 
 @dataclass(frozen=True)
@@ -82,3 +86,20 @@ def hashes() -> dict[str, str]:
     """``{file: SHA-256}`` of every route's networks: what a result of the default records, so
     that it is quoted only for these very files."""
     return {name: weights.sha256_of_bundled_file(name) for route in ROUTES for name in route.files}
+
+
+def described() -> list[dict]:
+    """Every route as a result of the default records it (JSON): the readings it takes, its files
+    and its refinement. With :func:`hashes`, the whole pipeline: a result is quoted only where
+    both match what is shipped, so a changed cut or refinement retires the numbers measured before
+    it as a changed file does."""
+    return [{"name": route.name, "below": route.below if math.isfinite(route.below) else None,
+             "files": list(route.files), "adaptive": route.adaptive} for route in ROUTES]
+
+
+def is_current(record: dict) -> bool:
+    """Whether a result's record of the default (its ``sha256`` and ``routes``) is the pipeline
+    shipped now."""
+    as_json = lambda x: json.dumps(x, sort_keys=True)  # noqa: E731 (tuples and lists alike)
+    return (as_json(record.get("sha256")) == as_json(hashes())
+            and as_json(record.get("routes")) == as_json(described()))

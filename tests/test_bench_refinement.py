@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from benchmarks.bench_refinement import adaptive_errors, best_adaptive, best_single, left_out_means
+from jaxdenoise import refinement
 
 
 def test_the_search_finds_the_split_that_separates_two_kinds_of_case():
@@ -99,6 +100,9 @@ def test_a_rule_per_level_takes_each_level_its_own_setting_where_one_rule_cannot
     assert rules["n3"]["level_rule"] == rules["n3"]["adaptive_left_out"] == 1.0
     # One share for all: every case lies above the threshold, so the flat setting is the level's.
     assert rules["n1"]["flat"] == light and rules["n3"]["flat"] == strong
+    # denoise's rule is these two settings; a share of 0.5 is above its threshold, so strong.
+    assert (refinement.ADAPTIVE["flat"], refinement.ADAPTIVE["general"]) == (strong, light)
+    assert rules["n1"]["product_rule"] == 2.0 and rules["n3"]["product_rule"] == 1.0
 
 
 @pytest.mark.parametrize("argv, says", [
@@ -107,6 +111,8 @@ def test_a_rule_per_level_takes_each_level_its_own_setting_where_one_rule_cannot
     (["--by-level", "refinement_train"], "give --name"),
     (["--by-level", "no_such_refinement_file", "--name", "x"], "no results file"),
     (["--levels", "n2"], "give --name"),
+    (["--grid", "wide"], "give --name"),
+    (["--by-level", "refinement_train", "--name", "x", "--grid", "wide"], "runs no model"),
     (["--by-level", "refinement_train", "--name", "x", "--levels", "n2"], "runs no model"),
 ])
 def test_by_level_usage_errors_are_refused_before_any_work(argv, says, capsys):
@@ -115,3 +121,16 @@ def test_by_level_usage_errors_are_refused_before_any_work(argv, says, capsys):
     with pytest.raises(SystemExit) as stop:
         bench_refinement.main(argv)
     assert stop.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_the_wide_grid_holds_the_standard_one_and_steps_past_each_of_its_edges():
+    from benchmarks.bench_refinement import GRID, GRID_WIDE, settings
+
+    wide = settings(GRID_WIDE)
+    assert all(setting in wide for setting in settings())
+    for key, values in GRID.items():
+        beyond = [v for v in GRID_WIDE[key] if v < min(values) or v > max(values)]
+        assert beyond and all(v in GRID_WIDE[key] for v in values), key
+    # Every setting denoise's rules use can be chosen on either grid.
+    for rule in (refinement.ADAPTIVE,):
+        assert rule["flat"] in wide and rule["general"] in wide

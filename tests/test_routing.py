@@ -40,13 +40,26 @@ def test_every_route_s_networks_are_shipped_and_single_scale():
         assert not any(config.multi_scale for _, config in networks)
 
 
-def test_the_cascade_s_refinement_is_the_one_chosen_for_it_on_the_training_meshes():
-    rows = json.loads((RESULTS / "refinement_train_bundled_then_cascade.json").read_text())["rows"]
+@pytest.mark.parametrize("name, chosen_in", [("middle", "refinement_train_n2_scans_control"),
+                                              ("high", "refinement_train_n3_cascade")])
+def test_a_route_s_refinement_is_the_one_chosen_for_its_output_at_its_level_on_the_training_meshes(name, chosen_in):
+    rows = json.loads((RESULTS / f"{chosen_in}.json").read_text())["rows"]
     chosen = next(r for r in rows if r["metric"] == "adaptive_angular_error_mean")
-    high = routing.ROUTES[-1].adaptive
-    assert high["threshold"] == pytest.approx(chosen["threshold"], abs=5e-4)
-    assert (high["flat"], high["general"]) == (chosen["flat"], chosen["general"])
-    assert routing.ROUTES[0].adaptive is routing.ROUTES[1].adaptive is refinement.ADAPTIVE
+    adaptive = next(route for route in routing.ROUTES if route.name == name).adaptive
+    assert (adaptive["flat"], adaptive["general"]) == (chosen["flat"], chosen["general"])
+    # A rounded threshold must split the file's cases as the chosen one does.
+    shares = np.array([r["value"] for r in rows if r["metric"] == "flat_share"])
+    np.testing.assert_array_equal(shares > adaptive["threshold"], shares > chosen["threshold"])
+
+
+def test_the_low_route_keeps_denoise_s_refinement_which_beat_one_chosen_for_it():
+    # On the low route's own n1 cases denoise's rule (not chosen on them) scores below the rule
+    # chosen on them, left out a mesh at a time (benchmarks/results/refinement_by_route.json).
+    rows = json.loads((RESULTS / "refinement_by_route.json").read_text())["rows"]
+    low = {r["metric"]: r["value"] for r in rows if r["file"] == "refinement_train_n1_low" and r["level"] == "n1"
+           and r["mesh"] == "train"}
+    assert low["product_rule_angular_error_level_mean"] < low["level_rule_angular_error_level_mean_left_out"]
+    assert routing.ROUTES[0].adaptive is refinement.ADAPTIVE and routing.ROUTES[0].name == "low"
 
 
 @pytest.mark.parametrize("level, name", [("n1", "low"), ("n2", "middle"), ("n3", "high")])

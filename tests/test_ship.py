@@ -27,17 +27,29 @@ def test_length_sentence_sums_the_stages_and_reads_each_last_validation(tmp_path
     assert "at their ends" not in ship._length_sentence(stages)
 
 
-def test_crease_sentence_only_for_rows_of_these_weights(tmp_path, monkeypatch):
-    rows = []
-    for sha, base in (("aaa", 10.0), ("bbb", 20.0)):
-        for k, name in enumerate(ship.CAD_MESHES):
-            rows += [{"metric": "angular_error_raw_normals_clean_input_near_creases", "value": base + k, "mesh": name, "sha256": sha},
-                     {"metric": "angular_error_raw_normals_clean_input_away_from_creases", "value": base / 10 + k, "mesh": name, "sha256": sha}]
-    path = tmp_path / "clean_input.json"
-    path.write_text(json.dumps({"rows": rows}))
-    monkeypatch.setattr(ship, "CLEAN_INPUT", path)
-    assert "10.0-12.0 degrees off on the faces next to a crease and 1.0-3.0" in ship._crease_sentence("aaa")
-    assert ship._crease_sentence("ccc") == ""  # never another model's numbers
+def test_crease_sentence_only_for_rows_of_the_pipeline_shipped_now(tmp_path, monkeypatch):
+    now = {"sha256": ship.routing.hashes(), "routes": ship.routing.described()}
+    other_file = {**now, "sha256": {**now["sha256"], weights.BUNDLED: "0" * 64}}
+    other_rule = {**now, "routes": [dict(now["routes"][0], adaptive=None), *now["routes"][1:]]}
+
+    def sentence(records):
+        # As bench_clean_input writes it: each model once in "models", its hash on each row.
+        rows = []
+        for record, base in zip(records, (10.0, 20.0)):
+            for k, name in enumerate(ship.CAD_MESHES):
+                rows += [{"metric": "angular_error_raw_normals_clean_input_near_creases", "value": base + k,
+                          "mesh": name, "sha256": record["sha256"]},
+                         {"metric": "angular_error_raw_normals_clean_input_away_from_creases", "value": base / 10 + k,
+                          "mesh": name, "sha256": record["sha256"]}]
+        path = tmp_path / "clean_input.json"
+        path.write_text(json.dumps({"models": records, "rows": rows}))
+        monkeypatch.setattr(ship, "CLEAN_INPUT", path)
+        return ship._crease_sentence()
+
+    assert "10.0-12.0 degrees off on the faces next to a crease and 1.0-3.0" in sentence([now, other_file])
+    assert "20.0-22.0 degrees off" in sentence([other_file, now])
+    # Never another pipeline's numbers: another file, or the same files with another refinement.
+    assert sentence([other_file]) == "" and sentence([other_rule]) == ""
 
 
 def test_shipping_keeps_the_scored_model_file_when_it_holds_these_weights(tmp_path):
@@ -78,4 +90,8 @@ def test_the_card_names_every_route_and_quotes_scores_only_for_these_files(tmp_p
     other = tmp_path / "quality.json"
     other.write_text(json.dumps({**scored, "sha256": {**scored["sha256"], weights.BUNDLED: "0" * 64}}))
     monkeypatch.setattr(ship, "QUALITY", other)
+    assert "Not yet measured for these weights" in ship.card()
+    # The same files under another refinement are another pipeline too.
+    routes = [dict(route, adaptive=None) for route in scored["routes"]]
+    other.write_text(json.dumps({**scored, "routes": routes}))
     assert "Not yet measured for these weights" in ship.card()
