@@ -377,7 +377,9 @@ def candidate_refinement_section() -> list[str]:
                             ("refinement_train_n2_scans_control", "the control, at n2 only"),
                             ("refinement_train_n1_low", "the low route's network, at n1 only"),
                             ("refinement_train_n3_cascade", "the high route's cascade, at n3 only"),
-                            ("refinement_train_n2_scans_control_wide", "the control at n2, on the wide grid")):
+                            ("refinement_train_n2_scans_control_wide", "the control at n2, on the wide grid"),
+                            ("refinement_train_n1_low_wide", "the low route's network at n1, on the wide grid"),
+                            ("refinement_train_n3_cascade_wide", "the high route's cascade at n3, on the wide grid")):
         out += refinement_section(name, title=f"The refinement chosen the same way for a candidate ({candidate})",
                                   adaptive_is="as chosen for that model")
     return out
