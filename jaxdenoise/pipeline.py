@@ -46,7 +46,8 @@ def denoise(
     Args:
       mesh_in: the noisy mesh; never modified.
       params: network parameters; by default the weights bundled with the package.
-      config: the network's configuration; must match ``params`` (default ``UNetConfig()``).
+      config: the network's configuration; must match ``params`` (default ``UNetConfig()``);
+        only with ``params``.
       options: iterations, patch size, graph kind, seed, frame averaging, refinement, the
         noise bound (do no harm) and, for a scan from one depth map, its view direction or
         camera: every vertex then moves only along its viewing ray (paper 7.3).
@@ -61,7 +62,7 @@ def denoise(
 
     Raises:
       MeshError (a ValueError): input no result can be computed for (:func:`jaxdenoise.mesh.prepare`),
-        and a camera at a vertex (it has no viewing ray).
+        and a camera at a vertex (it has no viewing ray); ValueError: a ``config`` without ``params``.
 
     A mesh returned as it is, with a :class:`~jaxdenoise.mesh.MeshWarning`: one too small for
     the network, and one whose every face has an edge on its boundary (a strip one triangle
@@ -70,6 +71,9 @@ def denoise(
     # The bundled default is routed by the input's noise reading (jaxdenoise.routing); a caller's
     # own network is one route of one stage.
     routed = params is None
+    if routed and config is not None:  # it would be ignored: the routes bring their own networks
+        raise ValueError("denoise got a config but no params: a config describes the caller's own network, so pass "
+                         "its params too, or neither for the bundled default")
     if not routed:
         params, config = weights.resolve(params, config)
     options = DenoiseOptions() if options is None else options

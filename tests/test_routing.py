@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxdenoise import denoise, mesh, noise, noise_level, pipeline, refinement, routing, vertex_update
+from jaxdenoise import denoise, mesh, noise, noise_level, pipeline, refinement, routing, unet, vertex_update
 
 RESULTS = Path(__file__).resolve().parent.parent / "benchmarks" / "results"
 
@@ -80,3 +80,12 @@ def test_the_default_runs_its_route_s_stages_then_its_refinement(level, name):
     got = denoise(noisy, options=options)
     np.testing.assert_allclose(np.asarray(got.vertices), prepared.to_trimesh(expected, np.asarray(noisy.faces)).vertices,
                                atol=1e-9)
+
+
+def test_a_config_without_params_is_refused_not_ignored():
+    # The default's routes bring their own networks, so a config alone would describe nothing run.
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    before = sphere.vertices.copy()
+    with pytest.raises(ValueError, match="a config but no params"):
+        denoise(sphere, config=unet.UNetConfig(widths=(4, 4, 4)))
+    np.testing.assert_array_equal(sphere.vertices, before)
