@@ -13,8 +13,9 @@ on a clean mesh, about 1 at the paper's n2) and sends the mesh down one route:
 
 The cuts come from the training meshes' readings, which separate the levels (n2 0.82-1.03, n3
 1.18-1.41; ``bench_noise_channel``), not from the test set. Each route ends with the adaptive
-refinement chosen for its output on the training meshes. A caller's own network (``params``) is
-one route of one stage.
+refinement that did best for its output on its level's training cases, leaving a mesh out
+(``refinement_by_route.json``): the low and middle routes keep denoise's rule, the high route has
+its own. A caller's own network (``params``) is one route of one stage.
 """
 
 from __future__ import annotations
