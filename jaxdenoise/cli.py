@@ -546,11 +546,13 @@ def _info(args) -> int:
     else:
         _, config = weights.bundled_model()
         print(f"bundled model: model.msgpack, sha256 {weights.sha256()}")
-        from jaxdenoise import routing
+        from jaxdenoise import refinement, routing
 
         low = 0.0
-        for route in routing.ROUTES:  # the default's routes by noise reading
-            print(f"  route {route.name}: readings {low:g} to {route.below:g}: {' then '.join(route.files)}")
+        for route in routing.ROUTES:  # the default's routes by noise reading, each with its refinement
+            rule = "denoise's" if route.adaptive is refinement.ADAPTIVE else "its own"
+            print(f"  route {route.name}: readings {low:g} to {route.below:g}: {' then '.join(route.files)}; "
+                  f"{rule} adaptive refinement (flat-share threshold {route.adaptive['threshold']:.3f})")
             low = route.below
         print(f"  network: m={config.m}, widths {list(config.widths)}, head width {config.head_width}, "
               f"frame {config.frame}, multi-scale {config.multi_scale}")

@@ -365,6 +365,11 @@ def test_info_prints_versions_devices_model_and_cache(capsys):
     assert "numpy" in out and "trimesh" in out and "devices:" in out and "compilation cache:" in out
     if weights.bundled_bytes() is not None:
         assert weights.sha256() in out
+        from jaxdenoise import routing
+
+        for route in routing.ROUTES:  # each route: its files and its refinement's threshold
+            line = next(line for line in out.splitlines() if line.strip().startswith(f"route {route.name}:"))
+            assert all(name in line for name in route.files) and f"{route.adaptive['threshold']:.3f}" in line
 
 
 def test_help_version_and_refusals_import_no_jax(tmp_path):
