@@ -313,15 +313,16 @@ def refinement_section(name: str = "refinement_train", shown: int = 5,
     return out
 
 
-def refinement_by_level_section() -> list[str]:
-    result = load("refinement_by_level")
+def refinement_by_level_section(name: str = "refinement_by_level",
+                                title: str = "The refinements chosen on the training meshes, by level") -> list[str]:
+    result = load(name)
     if not result:
         return []
     rows = result["rows"]
     levels = list(dict.fromkeys(r["level"] for r in rows))
     body = [[f"`{name}`"] + [f"{value(rows, metric=f'{kind}_angular_error_level_mean', file=name, level=level, mesh='train'):.3f}"
                              for kind in ("adaptive", "none") for level in levels] for name in result["files"]]
-    out = section("The refinements chosen on the training meshes, by level", "refinement_by_level", result,
+    out = section(title, name, result,
                   "Each file's cases (the training meshes, one draw per level) at the adaptive rule that file "
                   "chose, and with no refinement; mean angular error (degrees).") + table(
         ["file"] + [f"{kind} {level}" for kind in ("adaptive", "none") for level in levels], body)
@@ -370,16 +371,19 @@ def refinement_by_route_section() -> list[str]:
 
 
 def candidate_refinement_section() -> list[str]:
-    out = [] + refinement_by_level_section() + refinement_by_route_section()
+    out = [] + refinement_by_level_section() + refinement_by_route_section() + refinement_by_level_section(
+        "refinement_by_level_n3_cascades", "The high route's two cascades at n3, held back and fitted")
     for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
                             ("refinement_train_channel", "the control with the noise channel"),
                             ("refinement_train_bundled_then_cascade", "the bundled model's cascade"),
                             ("refinement_train_n2_scans_control", "the control, at n2 only"),
                             ("refinement_train_n1_low", "the low route's network, at n1 only"),
-                            ("refinement_train_n3_cascade", "the high route's cascade, at n3 only"),
+                            ("refinement_train_n3_cascade", "the bundled model's cascade, at n3 only"),
+                            ("refinement_train_n3_control_then_cascade", "the high route's cascade (the control, "
+                                                                        "then the second network), at n3 only"),
                             ("refinement_train_n2_scans_control_wide", "the control at n2, on the wide grid"),
                             ("refinement_train_n1_low_wide", "the low route's network at n1, on the wide grid"),
-                            ("refinement_train_n3_cascade_wide", "the high route's cascade at n3, on the wide grid")):
+                            ("refinement_train_n3_cascade_wide", "the bundled model's cascade at n3, on the wide grid")):
         out += refinement_section(name, title=f"The refinement chosen the same way for a candidate ({candidate})",
                                   adaptive_is="as chosen for that model")
     return out
@@ -654,7 +658,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_bundled_then_cascade", "The bundled model's cascade after the update, "
                                                                    "by level"),
                         ("validation_levels_cascade_high", "The cascade trained on n2 and n3 only, by level"),
-                        ("validation_levels_stage_n2", "The control's stage on n2 examples only, by level")):
+                        ("validation_levels_stage_n2", "The control's stage on n2 examples only, by level"),
+                        ("validation_levels_control_then_cascade", "The cascade's second network behind the "
+                                                                   "control, by level")):
         result = load(name)
         if not result:
             continue

@@ -188,12 +188,15 @@ def _network_lines(hashes: dict) -> list[str]:
     lines = []
     for name in hashes:
         if name == weights.BUNDLED:
-            what = ("the bundled network (`jaxdenoise.weights.bundled_model()`), the high route's first; its "
-                    "training is below")
+            what = "the bundled network (`jaxdenoise.weights.bundled_model()`); its training is below"
         else:
             source, what = ROUTE_SOURCES[name]
             what = f"{what}; from `{source}`"
         lines.append(f"- `{name}`: {what}. SHA-256 `{hashes[name]}`.")
+    if weights.BUNDLED not in hashes:  # the parent of the others, and what a caller's load() gives
+        lines.append(f"- `{weights.BUNDLED}`: the bundled network (`jaxdenoise.weights.load()`), in no route itself: "
+                     "the parent of `middle_noise.msgpack` and the network whose output `high_noise_second.msgpack` "
+                     f"was trained on; its training is below. SHA-256 `{sha256(PACKAGE_WEIGHTS / weights.BUNDLED)}`.")
     return lines
 
 

@@ -2,14 +2,15 @@
 
 No one network of this project is best at every noise level (``experiments/FINDINGS.md``, "The
 research program for creases"). A network that keeps clean creases exactly is best at low noise
-and behind at n3; a short stage from the bundled model is best at n2; a second network run on the
-bundled model's output (a cascade, as GCN-Denoiser cascades networks) is best at n3 and beyond. So
+and behind at n3; a short stage from the bundled model is best at n2; that stage followed by a
+second network (a cascade, as GCN-Denoiser cascades networks; trained on the bundled model's
+output) is best at n3 and beyond. So
 the default reads the input's noise first (:func:`jaxdenoise.noise_level.noise_channel`: near 0
 on a clean mesh, about 1 at the paper's n2) and sends the mesh down one route:
 
     reading < 0.7          low:    the crease network
     0.7 <= reading < 1.1   middle: the short stage
-    1.1 <= reading         high:   the bundled network, the vertex update, then the second network
+    1.1 <= reading         high:   the short stage, the vertex update, then the second network
 
 The cuts come from the training meshes' readings, which separate the levels (n2 0.82-1.03, n3
 1.18-1.41; ``bench_noise_channel``), not from the test set. Each route ends with the adaptive
@@ -27,11 +28,12 @@ from dataclasses import dataclass
 
 from jaxdenoise import noise_level, refinement, unet, weights
 
-# The adaptive refinement chosen for the cascade's output on the training meshes at n3, the only
-# level whose readings take the high route there (benchmarks/results/refinement_train_n3_cascade.json;
-# a test ties the two). It differs from denoise's rule in its general setting's 15 vertex
-# iterations: after two networks, strong noise still leaves the vertices more to settle.
-CASCADE_ADAPTIVE = dict(threshold=0.430, flat=refinement.ADAPTIVE["flat"],
+# The adaptive refinement chosen for the high route's output on the training meshes at n3, the
+# only level whose readings take that route there
+# (benchmarks/results/refinement_train_n3_control_then_cascade.json; a test ties the two). It
+# differs from denoise's rule in its general setting's 15 vertex iterations: after two networks,
+# strong noise still leaves the vertices more to settle.
+CASCADE_ADAPTIVE = dict(threshold=0.422, flat=refinement.ADAPTIVE["flat"],
                         general=dict(refinement.ADAPTIVE["general"], vertex_iterations=15))
 
 
@@ -55,7 +57,7 @@ class Route:
 ROUTES = (
     Route("low", 0.7, ("low_noise.msgpack",), refinement.ADAPTIVE),
     Route("middle", 1.1, ("middle_noise.msgpack",), refinement.ADAPTIVE),
-    Route("high", math.inf, (weights.BUNDLED, "high_noise_second.msgpack"), CASCADE_ADAPTIVE),
+    Route("high", math.inf, ("middle_noise.msgpack", "high_noise_second.msgpack"), CASCADE_ADAPTIVE),
 )
 
 

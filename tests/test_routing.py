@@ -41,7 +41,7 @@ def test_every_route_s_networks_are_shipped_and_single_scale():
 
 
 @pytest.mark.parametrize("name, chosen_in", [("middle", "refinement_train_n2_scans_control"),
-                                              ("high", "refinement_train_n3_cascade")])
+                                              ("high", "refinement_train_n3_control_then_cascade")])
 def test_a_route_s_refinement_is_the_one_chosen_for_its_output_at_its_level_on_the_training_meshes(name, chosen_in):
     rows = json.loads((RESULTS / f"{chosen_in}.json").read_text())["rows"]
     chosen = next(r for r in rows if r["metric"] == "adaptive_angular_error_mean")

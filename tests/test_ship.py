@@ -77,7 +77,8 @@ def test_each_route_network_is_its_source_model_file_byte_for_byte():
     for name, (source, _) in ship.ROUTE_SOURCES.items():
         assert (ship.PACKAGE_WEIGHTS / name).read_bytes() == (root / source).read_bytes(), name
     shipped = {name for route in ship.routing.ROUTES for name in route.files}
-    assert shipped == set(ship.ROUTE_SOURCES) | {weights.BUNDLED}
+    # Every route's file has a source; the bundled network is shipped whether or not a route runs it.
+    assert shipped - {weights.BUNDLED} == set(ship.ROUTE_SOURCES) and (ship.PACKAGE_WEIGHTS / weights.BUNDLED).is_file()
 
 
 def test_the_card_names_every_route_and_quotes_scores_only_for_these_files(tmp_path, monkeypatch):
