@@ -111,14 +111,12 @@ def peak_memory_of_denoise(path: str, patch_faces: int) -> dict:
     noise reading took (:mod:`jaxdenoise.routing`: one network or two)."""
     code = (
         "import json, resource, time, trimesh\n"
-        "from jaxdenoise import mesh, routing\n"
-        "from jaxdenoise.pipeline import DenoiseOptions, denoise\n"
+        "from jaxdenoise.pipeline import DenoiseOptions, denoise, route_taken\n"
         f"m = trimesh.load({path!r}, process=False, force='mesh')\n"
         f"options = DenoiseOptions(patch_faces={patch_faces})\n"
         "t = time.perf_counter(); denoise(m, options=options); cold = time.perf_counter() - t\n"
         "t = time.perf_counter(); denoise(m, options=options); warm = time.perf_counter() - t\n"
-        "p = mesh.prepare(m)\n"
-        "route = routing.route_of(p.vertices, p.faces).name\n"
+        "route = route_taken(m).name\n"
         "print(json.dumps({'cold': cold, 'warm': warm, 'route': route,"
         " 'peak_rss_gib': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}))\n"
     )

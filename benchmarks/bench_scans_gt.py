@@ -149,8 +149,7 @@ def main(argv=None) -> int:
             result = baseline(scan.noisy, **tuned[baseline.name])
             record(baseline.name, result, time.perf_counter() - start)
         camera = tuple(float(x) for x in scan.camera_position)
-        prepared = mesh.prepare(scan.noisy).without_repeated_faces()
-        route = routing.route_of(prepared.vertices, prepared.faces).name  # the one denoise takes
+        route = pipeline.route_taken(scan.noisy).name
         for name, (params, config) in models.items():
             for motion, options in (("free", DenoiseOptions()), ("depth_only", DenoiseOptions(camera=camera))):
                 start = time.perf_counter()

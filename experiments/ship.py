@@ -123,8 +123,12 @@ def _crease_sentence() -> str:
     away = [r["value"] for r in rows if r["metric"] == "angular_error_raw_normals_clean_input_away_from_creases"]
     if len(near) != len(CAD_MESHES) or len(away) != len(CAD_MESHES):
         return ""
-    return (f" Given a clean CAD test mesh ({', '.join(CAD_MESHES)}), its normals are {min(near):.1f}-{max(near):.1f} "
-            f"degrees off on the faces next to a crease and {min(away):.1f}-{max(away):.1f} degrees off elsewhere "
+    def spread(values):  # "0.0", not "0.0-0.0", where every mesh rounds alike
+        low, high = f"{min(values):.1f}", f"{max(values):.1f}"
+        return low if low == high else f"{low}-{high}"
+
+    return (f" Given a clean CAD test mesh ({', '.join(CAD_MESHES)}), its normals are {spread(near)} "
+            f"degrees off on the faces next to a crease and {spread(away)} degrees off elsewhere "
             "(`benchmarks/results/clean_input.json`).")
 
 

@@ -190,6 +190,20 @@ def _check_weights(args) -> None:
         raise ValueError(f"no weights file at {args.weights}")
 
 
+def _routed(args) -> bool:
+    """Whether the command runs the bundled default, which denoise routes by each input's noise
+    reading (:mod:`jaxdenoise.routing`), rather than one named network."""
+    return args.weights is None and args.model == "default"
+
+
+def _network(args) -> tuple:
+    """``(params, config)`` for denoise: ``(None, None)`` for the routed default (denoise loads its
+    route's networks as it needs them), else the named model file or bundled model."""
+    from jaxdenoise import weights
+
+    return (None, None) if _routed(args) else weights.load(args.weights, args.model)
+
+
 # ----------------------------------------------------------------------------------- the plan
 
 
@@ -434,10 +448,8 @@ def _denoise(args) -> int:
 
         from jaxdenoise import io, pipeline, weights
 
-        # The bundled default is routed by each input's noise reading (jaxdenoise.routing): no one
-        # network to pass, denoise loads its route's networks as it needs them.
-        routed = args.weights is None and args.model == "default"
-        params, config = (None, None) if routed else weights.load(args.weights, args.model)
+        routed = _routed(args)
+        params, config = _network(args)
         setup = time.perf_counter() - start
         report.detail(f"jaxdenoise {__version__}, JAX {jax.__version__}: backend {jax.default_backend()}, "
                       f"devices {', '.join(str(d) for d in jax.devices())}")
@@ -509,12 +521,9 @@ def _demo(args) -> int:
         if (args.out / name).is_dir():
             raise ValueError(f"{args.out / name}: is a folder; the demo writes a file there")
     # The one command that needs the evaluation modules (shapes, noise, scores), loaded only here.
-    from jaxdenoise import demo, weights
+    from jaxdenoise import demo
 
-    # As for denoise: the bundled default is routed (params None), any other model runs alone.
-    routed = args.weights is None and args.model == "default"
-    model = (None, None) if routed else weights.load(args.weights, args.model)
-    return demo.run(args.out, args.faces, args.seed, options, *model)
+    return demo.run(args.out, args.faces, args.seed, options, *_network(args))
 
 
 def _model_card_summary() -> list[str]:

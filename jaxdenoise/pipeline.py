@@ -27,8 +27,7 @@ from jaxdenoise.options import DENOISE_ITERATIONS, FRAME_AVERAGING, DenoiseOptio
 
 __all__ = ["DENOISE_ITERATIONS", "FRAME_AVERAGING", "DenoiseOptions", "MultiScaleNormals", "Progress", "apply_network",
            "averaged_outputs", "denoise", "enable_compilation_cache", "network_stage", "predict_multiscale",
-           "predict_normals",
-           "viewing_rays"]
+           "predict_normals", "route_taken", "viewing_rays"]
 
 Progress = Callable[[str, int, int], None]
 """``progress(stage, done, total)``: see :func:`denoise`."""
@@ -45,7 +44,8 @@ def denoise(
 
     Args:
       mesh_in: the noisy mesh; never modified.
-      params: network parameters; by default the weights bundled with the package.
+      params: network parameters; by default the bundled default, whose networks the input's
+        noise reading picks (:mod:`jaxdenoise.routing`, :func:`route_taken`).
       config: the network's configuration; must match ``params`` (default ``UNetConfig()``);
         only with ``params``.
       options: iterations, patch size, graph kind, seed, frame averaging, refinement, the
@@ -129,6 +129,13 @@ def denoise(
             report("noise bound", 1, 1)
     # Vertices on no face and in parts too small for the network come back exactly as they were.
     return prepared.to_trimesh(vertices, np.asarray(mesh_in.faces), np.asarray(mesh_in.vertices))
+
+
+def route_taken(mesh_in: trimesh.Trimesh) -> routing.Route:
+    """The route ``denoise(mesh_in)`` takes with the bundled default: its reading of the mesh as
+    denoise prepares it (each face once)."""
+    prepared = mesh.prepare(mesh_in).without_repeated_faces()
+    return routing.route_of(prepared.vertices, prepared.faces)
 
 
 def network_stage(prepared: mesh.PreparedMesh, params, config: unet.UNetConfig, options: DenoiseOptions, *,

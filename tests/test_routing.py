@@ -69,7 +69,7 @@ def test_the_default_runs_its_route_s_stages_then_its_refinement(level, name):
     prepared = mesh.prepare(noisy).without_repeated_faces()
     sigma = noise_level.noise_sigma(prepared.vertices, prepared.faces)
     route = routing.route_for(noise_level.noise_channel(prepared.vertices, prepared.faces, sigma))
-    assert route.name == name
+    assert route.name == name and pipeline.route_taken(noisy) == route
     options = pipeline.DenoiseOptions(noise_bound=None)
     seen = prepared
     for k, (params, config) in enumerate(routing.stages(route)):
