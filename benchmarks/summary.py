@@ -372,7 +372,9 @@ def refinement_by_route_section() -> list[str]:
 
 def candidate_refinement_section() -> list[str]:
     out = [] + refinement_by_level_section() + refinement_by_route_section() + refinement_by_level_section(
-        "refinement_by_level_n3_cascades", "The high route's two cascades at n3, held back and fitted")
+        "refinement_by_level_n3_cascades", "The high route's two cascades at n3, held back and fitted") + \
+        refinement_by_level_section("refinement_by_level_n2_cascade",
+                                    "The middle route's network against the high route's cascade at n2")
     for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
                             ("refinement_train_channel", "the control with the noise channel"),
                             ("refinement_train_bundled_then_cascade", "the bundled model's cascade"),
@@ -381,6 +383,7 @@ def candidate_refinement_section() -> list[str]:
                             ("refinement_train_n3_cascade", "the bundled model's cascade, at n3 only"),
                             ("refinement_train_n3_control_then_cascade", "the high route's cascade (the control, "
                                                                         "then the second network), at n3 only"),
+                            ("refinement_train_n2_control_then_cascade", "the high route's cascade at n2 only"),
                             ("refinement_train_n2_scans_control_wide", "the control at n2, on the wide grid"),
                             ("refinement_train_n1_low_wide", "the low route's network at n1, on the wide grid"),
                             ("refinement_train_n3_cascade_wide", "the bundled model's cascade at n3, on the wide grid")):
