@@ -12,11 +12,16 @@
 
 Writes ``benchmarks/results/baselines.json`` (rows: metric, value, unit, mesh, faces, level,
 baseline, draw, source) and ``benchmarks/results/baselines.md``.
+
+``--baselines A,B --keep-others`` reruns only those baselines and keeps every other baseline's
+rows and tuning from the committed file (the file's ``kept`` says which, and from which run): for
+a change to one baseline where the others, optional and slow, are not installed here.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections import defaultdict
@@ -56,7 +61,11 @@ def main(argv=None) -> int:
     parser.add_argument("--tune-meshes", default=DEFAULT_TUNE, help="comma-separated synthetic/train names")
     parser.add_argument("--baselines", default=None, help="comma-separated subset (default: every available one)")
     parser.add_argument("--test-meshes", default=None, help="comma-separated subset of synthetic/test")
+    parser.add_argument("--keep-others", action="store_true",
+                        help="with --baselines: keep the other baselines' rows and tuning from the committed file")
     args = parser.parse_args(argv)
+    if args.keep_others and (args.baselines is None or args.test_meshes is not None):
+        parser.error("--keep-others needs --baselines, and every test mesh (no --test-meshes)")
 
     root = meshes_dir()
     if root is None:
@@ -127,15 +136,32 @@ def main(argv=None) -> int:
         index, diagonal = SurfaceIndex(pair.original), bounding_box_diagonal(pair.original)
         run_all(pair.name, pair.noisy, pair.original, index, diagonal, pair.level, "file", "real")
 
+    grids = {b.name: b.grid for b in chosen}
+    kept = None
+    if args.keep_others:
+        committed = json.loads((RESULTS / "baselines.json").read_text())
+        if committed["draws"] != args.draws or committed["tuning"]["train_meshes"] != tune_names:
+            sys.exit(f"--keep-others: the committed file has {committed['draws']} draws and tuning meshes "
+                     f"{committed['tuning']['train_meshes']}; this run {args.draws} and {tune_names}")
+        ran = {b.name for b in chosen} | {"noisy"}
+        others = sorted({r["baseline"] for r in committed["rows"]} - ran)
+        rows += [r for r in committed["rows"] if r["baseline"] in others]
+        tuning_rows += [t for t in committed["tuning"]["results"] if t["baseline"] in others]
+        grids.update({name: committed["tuning"]["grids"][name] for name in others})
+        kept = {"baselines": others, "date": committed["date"], "command": committed["command"],
+                "machine": committed["machine"]}
+        print(f"kept from the committed file ({committed['date']}): {', '.join(others)}", flush=True)
+
     extra = {"tuning": {"train_meshes": tune_names, "draws_per_mesh": 1, "score": "mean angular error",
                         "search": "jaxdenoise.baselines.tune: full product grid up to 150 points (never for sd_filter), else a coarse "
                                   "product grid (3 values per list; 2 for sd_filter), coordinate searches from its 2 "
                                   "best points (1 for sd_filter) and from the defaults, then a diagonal polish",
-                        "grids": {b.name: b.grid for b in chosen}, "results": tuning_rows},
+                        "grids": grids, "results": tuning_rows},
              "unreliable": UNRELIABLE,
-             "draws": args.draws, "sd_filter_draws": args.slow_draws}
+             "draws": args.draws, "sd_filter_draws": args.slow_draws,
+             **({"kept": kept} if kept else {})}
     path = write_results("baselines", rows, extra)
-    (RESULTS / "baselines.md").write_text(markdown(rows, tuning_rows, {b.name: b.grid for b in chosen}))
+    (RESULTS / "baselines.md").write_text(markdown(rows, tuning_rows, grids))
     print(f"wrote {path} and {RESULTS / 'baselines.md'}")
     return 0
 

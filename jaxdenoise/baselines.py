@@ -10,9 +10,10 @@ says what is missing).
 ==================  =========================================================================
 ``bilateral``       Bilateral normal filtering (Zheng et al. 2011) on the facet graph, then the
                     vertex update of Sun et al. 2007 (``jaxdenoise.vertex_update``).
-``laplacian``       ``trimesh.smoothing.filter_laplacian`` (on a copy).
-``taubin``          ``trimesh.smoothing.filter_taubin`` (on a copy).
-``hc``              ``trimesh.smoothing.filter_humphrey`` (HC-style Laplacian, on a copy).
+``laplacian``       ``trimesh.smoothing.filter_laplacian`` (on a copy, with :func:`umbrella_operator`).
+``taubin``          ``trimesh.smoothing.filter_taubin`` (on a copy, with :func:`umbrella_operator`).
+``hc``              ``trimesh.smoothing.filter_humphrey`` (HC Laplacian, on a copy, with
+                    :func:`umbrella_operator`).
 ``meshlab_two_step``  pymeshlab ``apply_coord_two_steps_smoothing`` (optional, GPL-3).
 ``sd_filter``       The Debian ``meshsdfilter-tools`` ``MeshDenoiser`` (Zhang et al. 2015), run
                     as a subprocess (optional).
@@ -37,6 +38,7 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 import numpy as np
+import scipy.sparse
 import trimesh
 
 from jaxdenoise.filtering import bilateral_normals
@@ -115,23 +117,50 @@ def _trimesh_copy(vertices, faces) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices=vertices.copy(), faces=faces.copy(), process=False)
 
 
+def umbrella_operator(vertex_count: int, faces: np.ndarray) -> scipy.sparse.csr_matrix:
+    """The umbrella operator of Laplacian, Taubin and HC smoothing: row i averages vertex i's
+    neighbours (the vertices it shares an edge with), each weighed equally; a vertex on no edge
+    keeps its place.
+
+    Passed to trimesh's filters in place of their default, ``laplacian_calculation``, which (in
+    trimesh 5.2) builds its equal weights from each face's directed edges: a boundary edge is seen
+    from one of its ends only, so near a border rows average the wrong neighbours and the operator
+    has complex eigenvalues. HC smoothing then grows without bound on a small open piece (a scan's
+    fringe, thrown 1e5 bounding-box diagonals away). Seen from both ends, every edge gives an
+    operator similar to a symmetric one, with real eigenvalues in [-1, 1], which is what the
+    filters' papers assume.
+    """
+    faces = np.asarray(faces, dtype=np.int64)
+    edges = np.unique(np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    rows = np.concatenate([edges[:, 0], edges[:, 1]])
+    cols = np.concatenate([edges[:, 1], edges[:, 0]])
+    degree = np.bincount(rows, minlength=vertex_count)
+    alone = np.flatnonzero(degree == 0)
+    rows, cols = np.concatenate([rows, alone]), np.concatenate([cols, alone])
+    weights = 1.0 / np.maximum(degree, 1)[rows]
+    return scipy.sparse.csr_matrix((weights, (rows, cols)), shape=(vertex_count, vertex_count))
+
+
 def _laplacian(vertices, faces, lamb, iterations, volume_constraint):
     mesh = _trimesh_copy(vertices, faces)
     # The volume constraint rescales by the enclosed volume, which only a closed surface has.
     keep_volume = bool(volume_constraint) and mesh.is_watertight
-    trimesh.smoothing.filter_laplacian(mesh, lamb=lamb, iterations=int(iterations), volume_constraint=keep_volume)
+    trimesh.smoothing.filter_laplacian(mesh, lamb=lamb, iterations=int(iterations), volume_constraint=keep_volume,
+                                       laplacian_operator=umbrella_operator(len(vertices), faces))
     return np.asarray(mesh.vertices)
 
 
 def _taubin(vertices, faces, lamb, nu, iterations):
     mesh = _trimesh_copy(vertices, faces)
-    trimesh.smoothing.filter_taubin(mesh, lamb=lamb, nu=nu, iterations=int(iterations))
+    trimesh.smoothing.filter_taubin(mesh, lamb=lamb, nu=nu, iterations=int(iterations),
+                                    laplacian_operator=umbrella_operator(len(vertices), faces))
     return np.asarray(mesh.vertices)
 
 
 def _hc(vertices, faces, alpha, beta, iterations):
     mesh = _trimesh_copy(vertices, faces)
-    trimesh.smoothing.filter_humphrey(mesh, alpha=alpha, beta=beta, iterations=int(iterations))
+    trimesh.smoothing.filter_humphrey(mesh, alpha=alpha, beta=beta, iterations=int(iterations),
+                                      laplacian_operator=umbrella_operator(len(vertices), faces))
     return np.asarray(mesh.vertices)
 
 

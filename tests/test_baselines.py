@@ -47,6 +47,50 @@ def test_unavailable_is_explained():
         ghost(trimesh.creation.icosphere(1))
 
 
+# A scan's fringe as it came out of a simulated scan of sharp_sphere: two faces on an edge, and a
+# third face touching them at one vertex (every edge but one on the border).
+FRINGE_FACES = np.array([[0, 1, 2], [0, 2, 3], [1, 4, 5]])
+
+
+def test_umbrella_operator_averages_each_vertex_one_ring_on_an_open_mesh():
+    patch = trimesh.creation.icosphere(subdivisions=2)
+    patch = trimesh.Trimesh(patch.vertices, patch.faces[patch.vertices[patch.faces][:, :, 2].min(1) > -0.2],
+                            process=False)  # an open cap: its border vertices are on border edges
+    faces = np.vstack([patch.faces, [[len(patch.vertices), len(patch.vertices), len(patch.vertices)]]])
+    operator = jb.umbrella_operator(len(patch.vertices) + 2, faces).toarray()
+    neighbours = patch.vertex_neighbors
+    for vertex, ring in enumerate(neighbours):
+        if not ring:
+            continue  # a vertex of the icosphere left on no face
+        expected = np.zeros(len(operator))
+        expected[ring] = 1.0 / len(ring)
+        np.testing.assert_allclose(operator[vertex], expected)
+    # a vertex whose only face is degenerate, and one on no face, stay where they are
+    assert operator[len(patch.vertices), len(patch.vertices)] == 1.0
+    assert operator[-1, -1] == 1.0 and operator[-1].sum() == 1.0
+    assert np.all(np.isreal(np.linalg.eigvals(operator)))
+
+
+def test_umbrella_operator_is_trimesh_operator_on_a_closed_mesh():
+    # closed meshes see every edge from both ends already: their smoothing results are unchanged
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    ours = jb.umbrella_operator(len(sphere.vertices), sphere.faces).toarray()
+    theirs = trimesh.smoothing.laplacian_calculation(sphere).toarray()
+    np.testing.assert_allclose(ours, theirs)
+
+
+@pytest.mark.parametrize("name", ["laplacian", "taubin", "hc"])
+def test_trimesh_filters_stay_bounded_on_a_scan_fringe(name):
+    vertices = np.random.default_rng(0).normal(size=(6, 3))
+    settings = {"hc": dict(alpha=0.05, beta=0.5, iterations=160),  # as tuned on scans
+                "taubin": dict(lamb=0.5, nu=0.53, iterations=160),
+                "laplacian": dict(lamb=0.5, iterations=160)}[name]
+    result = jb.get(name)((vertices, FRINGE_FACES), **settings)
+    diagonal = np.linalg.norm(vertices.max(0) - vertices.min(0))
+    assert np.all(np.isfinite(result.vertices))
+    assert np.linalg.norm(result.vertices - vertices, axis=1).max() < diagonal
+
+
 def test_tune_picks_the_best_grid_point(pair):
     result = jb.tune("laplacian", [pair], "n2", grid={"iterations": [0, 3]})
     assert result.params["iterations"] == 3 and len(result.trials) == 2
