@@ -143,14 +143,8 @@ def main(argv=None) -> int:
         if committed["draws"] != args.draws or committed["tuning"]["train_meshes"] != tune_names:
             sys.exit(f"--keep-others: the committed file has {committed['draws']} draws and tuning meshes "
                      f"{committed['tuning']['train_meshes']}; this run {args.draws} and {tune_names}")
-        ran = {b.name for b in chosen} | {"noisy"}
-        others = sorted({r["baseline"] for r in committed["rows"]} - ran)
-        rows += [r for r in committed["rows"] if r["baseline"] in others]
-        tuning_rows += [t for t in committed["tuning"]["results"] if t["baseline"] in others]
-        grids.update({name: committed["tuning"]["grids"][name] for name in others})
-        kept = {"baselines": others, "date": committed["date"], "command": committed["command"],
-                "machine": committed["machine"]}
-        print(f"kept from the committed file ({committed['date']}): {', '.join(others)}", flush=True)
+        kept = keep_others(committed, {b.name for b in chosen}, rows, tuning_rows, grids)
+        print(f"kept from the committed file ({committed['date']}): {', '.join(kept['baselines'])}", flush=True)
 
     extra = {"tuning": {"train_meshes": tune_names, "draws_per_mesh": 1, "score": "mean angular error",
                         "search": "jaxdenoise.baselines.tune: full product grid up to 150 points (never for sd_filter), else a coarse "
@@ -164,6 +158,18 @@ def main(argv=None) -> int:
     (RESULTS / "baselines.md").write_text(markdown(rows, tuning_rows, grids))
     print(f"wrote {path} and {RESULTS / 'baselines.md'}")
     return 0
+
+
+def keep_others(committed: dict, ran: set[str], rows: list[dict], tuning_rows: list[dict], grids: dict) -> dict:
+    """Adds to this run's ``rows``, ``tuning_rows`` and ``grids`` those of every baseline in the
+    ``committed`` results that this run did not score (``ran``; the noisy input is always scored
+    again), and returns the record of what was kept and from which run."""
+    others = sorted({r["baseline"] for r in committed["rows"]} - set(ran) - {"noisy"})
+    rows += [r for r in committed["rows"] if r["baseline"] in others]
+    tuning_rows += [t for t in committed["tuning"]["results"] if t["baseline"] in others]
+    grids.update({name: committed["tuning"]["grids"][name] for name in others})
+    return {"baselines": others, "date": committed["date"], "command": committed["command"],
+            "machine": committed["machine"]}
 
 
 def markdown(rows: list[dict], tuning_rows: list[dict], grids: dict | None = None) -> str:
