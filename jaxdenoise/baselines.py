@@ -126,7 +126,7 @@ def umbrella_operator(vertex_count: int, faces: np.ndarray) -> scipy.sparse.csr_
     trimesh 5.2) builds its equal weights from each face's directed edges: a boundary edge is seen
     from one of its ends only, so near a border rows average the wrong neighbours and the operator
     has complex eigenvalues. HC smoothing then grows without bound on a small open piece (a scan's
-    fringe, thrown 1e5 bounding-box diagonals away). Seen from both ends, every edge gives an
+    fringe vertices end far outside the mesh). Seen from both ends, every edge gives an
     operator similar to a symmetric one, with real eigenvalues in [-1, 1], which is what the
     filters' papers assume.
     """
