@@ -148,8 +148,8 @@ def _model_options(parser: argparse.ArgumentParser) -> None:
     chosen = parser.add_mutually_exclusive_group()
     chosen.add_argument("--weights", type=Path, help="a model file (default: the model bundled with the package)")
     chosen.add_argument("--model", choices=MODELS, default="default",
-                        help="a bundled model: default, or scan for depth-camera scans (holes, borders, several "
-                             "parts; add --camera where the scan is one depth map) (default: default)")
+                        help="a bundled model: default, or scan (fine-tuned on simulated depth-camera scans; on "
+                             "those the default scores as well, benchmarks/results/scans_gt.json) (default: default)")
     parser.add_argument(
         "--iterations", type=_integer(0, MAX_ITERATIONS), default=None,
         help=f"vertex-update iterations, 0 to {MAX_ITERATIONS:,} (default: {DENOISE_ITERATIONS}, chosen on the "

@@ -3,8 +3,8 @@
 A model file is a flax-msgpack dict ``{"format": 1, "config": {UNetConfig fields},
 "params": {...}}`` (no pickle), so the configuration travels with the weights and a file can
 never be applied to a network of another shape. :func:`save_model` is the one writer. The
-models bundled with the package (:data:`BUNDLED_MODELS`: ``default``, and ``scan`` for depth-camera
-scans) live in ``jaxdenoise/weights/`` and are found with :mod:`importlib.resources`.
+models bundled with the package (:data:`BUNDLED_MODELS`: ``default``, and ``scan``, fine-tuned on
+simulated depth-camera scans) live in ``jaxdenoise/weights/`` and are found with :mod:`importlib.resources`.
 """
 
 from __future__ import annotations
