@@ -42,6 +42,7 @@ import scipy.sparse
 import trimesh
 
 from jaxdenoise.filtering import bilateral_normals
+from jaxdenoise.mesh import unique_edges
 from jaxdenoise.metrics import as_arrays, mean_angular_error, vertex_distance
 from jaxdenoise.vertex_update import update_vertices
 
@@ -131,7 +132,7 @@ def umbrella_operator(vertex_count: int, faces: np.ndarray) -> scipy.sparse.csr_
     filters' papers assume.
     """
     faces = np.asarray(faces, dtype=np.int64)
-    edges = np.unique(np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    edges = unique_edges(faces) if len(faces) else np.zeros((0, 2), dtype=np.int64)
     rows = np.concatenate([edges[:, 0], edges[:, 1]])
     cols = np.concatenate([edges[:, 1], edges[:, 0]])
     degree = np.bincount(rows, minlength=vertex_count)
