@@ -66,6 +66,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.keep_others and (args.baselines is None or args.test_meshes is not None):
         parser.error("--keep-others needs --baselines, and every test mesh (no --test-meshes)")
+    committed = None
+    if args.keep_others:  # checked before the run, not after it
+        if not (RESULTS / "baselines.json").is_file():
+            parser.error(f"--keep-others: no committed {RESULTS / 'baselines.json'} to keep rows from")
+        committed = json.loads((RESULTS / "baselines.json").read_text())
+        if committed["draws"] != args.draws or committed["tuning"]["train_meshes"] != args.tune_meshes.split(","):
+            parser.error(f"--keep-others: the committed file has {committed['draws']} draws and tuning meshes "
+                         f"{committed['tuning']['train_meshes']}; this run {args.draws} and {args.tune_meshes}")
 
     root = meshes_dir()
     if root is None:
@@ -138,11 +146,7 @@ def main(argv=None) -> int:
 
     grids = {b.name: b.grid for b in chosen}
     kept = None
-    if args.keep_others:
-        committed = json.loads((RESULTS / "baselines.json").read_text())
-        if committed["draws"] != args.draws or committed["tuning"]["train_meshes"] != tune_names:
-            sys.exit(f"--keep-others: the committed file has {committed['draws']} draws and tuning meshes "
-                     f"{committed['tuning']['train_meshes']}; this run {args.draws} and {tune_names}")
+    if committed is not None:
         kept = keep_others(committed, {b.name for b in chosen}, rows, tuning_rows, grids)
         print(f"kept from the committed file ({committed['date']}): {', '.join(kept['baselines'])}", flush=True)
 
