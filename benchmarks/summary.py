@@ -224,7 +224,10 @@ def quality_section() -> list[str]:
                                ("quality_bundled_then_cascade_tuned",
                                 "The same with the adaptive refinement chosen for it", None),
                                ("quality_bundled_then_cascade_without_refinement", "The same without the refinement",
-                                None)):
+                                None),
+                               ("quality_low_big", "The low route's candidate (the channel network's long run on "
+                                                   "20,000-face patches), once, on every case", None),
+                               ("quality_low_big_without_refinement", "The same without the refinement", None)):
         result = load(name)
         if not result:
             continue
@@ -374,7 +377,9 @@ def candidate_refinement_section() -> list[str]:
     out = [] + refinement_by_level_section() + refinement_by_route_section() + refinement_by_level_section(
         "refinement_by_level_n3_cascades", "The high route's two cascades at n3, held back and fitted") + \
         refinement_by_level_section("refinement_by_level_n2_cascade",
-                                    "The middle route's network against the high route's cascade at n2")
+                                    "The middle route's network against the high route's cascade at n2") + \
+        refinement_by_level_section("refinement_by_level_n1_big",
+                                    "The low route's network against its candidate on 20,000-face patches at n1")
     for name, candidate in (("refinement_train_stage_clean", "stage_clean"),
                             ("refinement_train_channel", "the control with the noise channel"),
                             ("refinement_train_bundled_then_cascade", "the bundled model's cascade"),
@@ -386,7 +391,8 @@ def candidate_refinement_section() -> list[str]:
                             ("refinement_train_n2_control_then_cascade", "the high route's cascade at n2 only"),
                             ("refinement_train_n2_scans_control_wide", "the control at n2, on the wide grid"),
                             ("refinement_train_n1_low_wide", "the low route's network at n1, on the wide grid"),
-                            ("refinement_train_n3_cascade_wide", "the bundled model's cascade at n3, on the wide grid")):
+                            ("refinement_train_n3_cascade_wide", "the bundled model's cascade at n3, on the wide grid"),
+                            ("refinement_train_n1_big", "the low route's candidate on 20,000-face patches, at n1 only")):
         out += refinement_section(name, title=f"The refinement chosen the same way for a candidate ({candidate})",
                                   adaptive_is="as chosen for that model")
     return out
@@ -663,7 +669,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_cascade_high", "The cascade trained on n2 and n3 only, by level"),
                         ("validation_levels_stage_n2", "The control's stage on n2 examples only, by level"),
                         ("validation_levels_control_then_cascade", "The cascade's second network behind the "
-                                                                   "control, by level")):
+                                                                   "control, by level"),
+                        ("validation_levels_low_big", "The low route's network against its candidate on "
+                                                      "20,000-face patches, by level")):
         result = load(name)
         if not result:
             continue
@@ -772,7 +780,8 @@ def routing_quality_section() -> list[str]:
                  "routing_quality_winner_bundled_cascade", "routing_quality_winner_bundled_cascade_without_refinement",
                  "routing_quality_three", "routing_quality_three_without_refinement",
                  "routing_quality_three_control", "routing_quality_three_control_without_refinement",
-                 "routing_quality_three_stage_clean"):
+                 "routing_quality_three_stage_clean", "routing_quality_low_big",
+                 "routing_quality_low_big_without_refinement"):
         result = load(name)
         if not result:
             continue
@@ -830,6 +839,7 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             scans_section,
             clean_input_section, lambda: clean_input_section("clean_input_stage_clean"),
             lambda: clean_input_section("clean_input_research_20k"),
+            lambda: clean_input_section("clean_input_low_big"),
             unregistered_step_section, figure12_section, multiscale_toy_section, cli_section, clean_section,
             noise_bound_section, scale_section, train_batched_section, start_ab_section, strong_noise_section,
             lambda: strong_noise_section("strong_noise_bundled_then_cascade"), research_section,
