@@ -589,6 +589,29 @@ def strong_noise_section(name: str = "strong_noise") -> list[str]:
                    f"({result['tuning']['params']}).") + table(["mesh"] + methods, body)
 
 
+def bar_gap_section() -> list[str]:
+    result = load("bar_gap")
+    if not result:
+        return []
+    rows = result["rows"]
+    out = []
+    for name in result["quality"]:
+        gaps = pick(rows, metric="gap_deg", quality=name)
+        shares = pick(rows, metric="gap_share_deg", quality=name)
+        meshes = list(dict.fromkeys(r["mesh"] for r in shares))
+        def cell(mesh, level):
+            share = pick(shares, mesh=mesh, level=level)[0]
+            return f"{share['value']:+.2f} ({share['ratio_to_baseline']:.2f})"
+
+        body = [[mesh] + [cell(mesh, g["level"]) for g in gaps] for mesh in meshes]
+        body.append(["**gap**"] + [f"**{g['value']:+.2f}**" for g in gaps])
+        out += section(f"Each test mesh's share of the gap to the bars (`{name}`)", "bar_gap", result,
+                       f"Degrees each mesh adds to the level's gap (mean - {result['ratio']} x the best baseline's "
+                       "mean; they sum to it), with the mesh's ratio to that baseline in brackets.") + table(
+            ["mesh"] + [g["level"] for g in gaps], body)
+    return out
+
+
 def research_section() -> list[str]:
     result = load("research")
     if not result:
@@ -845,7 +868,7 @@ SECTIONS = (core_section, network_section, vertex_update_section, coarsening_sec
             lambda: strong_noise_section("strong_noise_bundled_then_cascade"), research_section,
             validation_levels_section, routing_section, lambda: routing_section("routing_after_update"),
             lambda: routing_section("routing_after_update_winner_cascade"),
-            routing_quality_section, blend_bases_section, noise_channel_section, scans_gt_section)
+            routing_quality_section, blend_bases_section, noise_channel_section, scans_gt_section, bar_gap_section)
 
 
 def render() -> str:
