@@ -223,6 +223,13 @@ ARMS = (
     # (about four times the cost per step here: a run over several sessions, resumed exactly):
     Arm("blend_clean_noise_20k_big", "blend_clean_noise_20k on 20,000-face patches (the bundled lineage's), the "
         "same 2,000 loss faces and schedule", network=_BLEND_NOISE, train={**_LONG_RUN, "patch_faces": 20_000}),
+    # With the refinement, the default's gap to the bars lies on the five organic test meshes,
+    # where it is level with bilateral filtering, not on CAD (bar_gap.json); half of every
+    # step's loss faces sit next to creases, and four fifths there cost the reference arm 0.76
+    # of validation (crease_faces). So the channel network with its loss faces drawn uniformly:
+    Arm("blend_clean_noise_uniform_faces", "blend_clean_noise with the loss faces drawn uniformly over the patch "
+        "(sharp_fraction=0) against half of them next to creases", network=_BLEND_NOISE,
+        train={"clean_fraction": 1 / 6, "sharp_fraction": 0.0}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
