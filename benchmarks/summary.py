@@ -694,7 +694,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_control_then_cascade", "The cascade's second network behind the "
                                                                    "control, by level"),
                         ("validation_levels_low_big", "The low route's network against its candidate on "
-                                                      "20,000-face patches, by level")):
+                                                      "20,000-face patches, by level"),
+                        ("validation_levels_uniform_faces", "The channel network's short arm with uniform loss "
+                                                            "faces against half next to creases, by level")):
         result = load(name)
         if not result:
             continue
