@@ -230,6 +230,13 @@ ARMS = (
     Arm("blend_clean_noise_uniform_faces", "blend_clean_noise with the loss faces drawn uniformly over the patch "
         "(sharp_fraction=0) against half of them next to creases", network=_BLEND_NOISE,
         train={"clean_fraction": 1 / 6, "sharp_fraction": 0.0}),
+    # A candidate better on every training measure lost on the test set
+    # (routing_quality_low_big): a fit to the training meshes, not to meshes. Arm 7's gradient
+    # diversity, tried on the reference network only (batch4), on the channel network:
+    Arm("blend_clean_noise_batch4", "blend_clean_noise with batch4's four 1,250-face patches per step from the "
+        "pool of 8, 500 loss faces each: the same faces per step from several meshes", network=_BLEND_NOISE,
+        train={"clean_fraction": 1 / 6, "batch": 4, "patch_faces": PATCH_FACES // 4,
+               "sampled_faces": SAMPLED_FACES // 4, "pool_size": 8}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
