@@ -696,7 +696,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_low_big", "The low route's network against its candidate on "
                                                       "20,000-face patches, by level"),
                         ("validation_levels_uniform_faces", "The channel network's short arm with uniform loss "
-                                                            "faces against half next to creases, by level")):
+                                                            "faces against half next to creases, by level"),
+                        ("validation_levels_batch4", "The channel network's short arm with four small patches "
+                                                     "per step against one, by level")):
         result = load(name)
         if not result:
             continue
