@@ -237,6 +237,13 @@ ARMS = (
         "pool of 8, 500 loss faces each: the same faces per step from several meshes", network=_BLEND_NOISE,
         train={"clean_fraction": 1 / 6, "batch": 4, "patch_faces": PATCH_FACES // 4,
                "sampled_faces": SAMPLED_FACES // 4, "pool_size": 8}),
+    # It leads at 1,500 steps on every held-back mesh and level (validation_levels_batch4): the
+    # long run of its control, blend_clean_noise_20k, with the batch (over several sessions,
+    # resumed exactly from its committed state).
+    Arm("blend_clean_noise_batch4_20k", "blend_clean_noise_20k with blend_clean_noise_batch4's four 1,250-face "
+        "patches per step (500 loss faces each) on the same schedule", network=_BLEND_NOISE,
+        train={**_LONG_RUN, "batch": 4, "patch_faces": PATCH_FACES // 4, "sampled_faces": SAMPLED_FACES // 4,
+               "pool_size": 8}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
