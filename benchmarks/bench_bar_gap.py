@@ -73,7 +73,7 @@ def gap_rows(model: dict[tuple, float], baselines: dict[tuple, float], best: dic
 
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--quality", nargs="+", default=["quality", "quality_without_refinement"],
+    parser.add_argument("--quality", nargs="+", type=result_name, default=["quality", "quality_without_refinement"],
                         help="bench_quality results names (default: the default's, with and without the refinement)")
     parser.add_argument("--name", type=result_name, default="bar_gap")
     args = parser.parse_args(argv)
@@ -85,16 +85,24 @@ def main(argv=None) -> None:
             raise SystemExit(f"no results file {path}: run python -m benchmarks.bench_quality --name {name} first")
         model = mesh_means(json.loads(path.read_text())["rows"])
         names = sorted({m for _, m in model})
-        best = {level: chosen for level, (chosen, _) in baseline_means(names)[0].items()}
-        for r in gap_rows(model, baselines, best):
-            rows.append({**r, "quality": name})
-            if r["metric"] == "gap_deg":
-                print(f"{name:28s} {r['level']}  gap {r['value']:+.3f} deg over {r['meshes']} meshes "
-                      f"(0.85 x {r['baseline']})")
-        for level in LEVELS:
-            here = sorted((r for r in rows if r["quality"] == name and r["level"] == level
-                           and r["metric"] == "gap_share_deg"), key=lambda r: -r["value"])
-            print("    " + ", ".join(f"{r['mesh']} {r['value']:+.2f}" for r in here))
+        if not names:
+            raise SystemExit(f"{path} has no fresh-noise angular_error rows: is it a bench_quality file?")
+        unscored = sorted(set(names) - {m for _, _, m in baselines})
+        if unscored:
+            raise SystemExit(f"{name}: baselines.json scored no fresh noise on {', '.join(unscored)}; the bars "
+                             f"compare the test meshes both files hold (python -m benchmarks.bench_baselines)")
+        try:
+            best = {level: chosen for level, (chosen, _) in baseline_means(names)[0].items()}
+            found = gap_rows(model, baselines, best)
+        except ValueError as error:  # a test mesh that baselines.json did not score
+            raise SystemExit(f"{name}: {error}") from None
+        rows += [{**r, "quality": name} for r in found]
+        for gap in (r for r in found if r["metric"] == "gap_deg"):
+            shares = sorted((r for r in found if r["level"] == gap["level"] and r["metric"] == "gap_share_deg"),
+                            key=lambda r: -r["value"])
+            print(f"{name:28s} {gap['level']}  gap {gap['value']:+.3f} deg over {gap['meshes']} meshes "
+                  f"({RATIO} x {gap['baseline']})")
+            print("    " + ", ".join(f"{r['mesh']} {r['value']:+.2f}" for r in shares))
     path = write_results(args.name, rows, {"quality": args.quality, "ratio": RATIO})
     print(f"wrote {path}")
 

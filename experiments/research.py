@@ -84,6 +84,9 @@ class Arm:
 _BLEND = {"filter_blend": 4, "blend_bilateral": 5}
 _BLEND_NOISE = {**_BLEND, "noise_channel": True, "in_features": 7}
 _BLEND_ONLY_NOISE = {**_BLEND_NOISE, "head_output": "blend"}
+# Arm 7's batch: four quarter-size patches per step from a pool of 8, a quarter of the loss faces
+# each, so a step sees several meshes and the same number of loss faces.
+_BATCH4 = {"batch": 4, "patch_faces": PATCH_FACES // 4, "sampled_faces": SAMPLED_FACES // 4, "pool_size": 8}
 # The long runs' schedule (the bundled lineage's): 20,000 steps, cosine from 1e-3 to 1e-5.
 _LONG_RUN = {"clean_fraction": 1 / 6, "steps": 20_000, "schedule": "cosine", "validation_every": 1_000}
 _STAGE_FROM_20K = {"clean_fraction": 1 / 6, "steps": 2_000, "schedule": "cosine", "learning_rate": 3e-4,
@@ -110,7 +113,7 @@ ARMS = (
         network={"positions": "assignment"}),
     Arm("batch4", "four 1,250-face patches per step from the pool of 8, 500 loss faces each (TrainConfig.batch=4): "
         "the same faces per step, one new patch per step as in the reference",
-        train={"batch": 4, "patch_faces": PATCH_FACES // 4, "sampled_faces": SAMPLED_FACES // 4, "pool_size": 8}),
+        train=_BATCH4),
     Arm("fixed_pool", "a fixed pool of 64 examples, never refreshed, against a fresh example every step",
         train={"pool_size": 64, "refresh_every": 10**9}),
     Arm("he_zero_bias", "He weights with every bias and assignment constant started at zero",
@@ -235,15 +238,13 @@ ARMS = (
     # diversity, tried on the reference network only (batch4), on the channel network:
     Arm("blend_clean_noise_batch4", "blend_clean_noise with batch4's four 1,250-face patches per step from the "
         "pool of 8, 500 loss faces each: the same faces per step from several meshes", network=_BLEND_NOISE,
-        train={"clean_fraction": 1 / 6, "batch": 4, "patch_faces": PATCH_FACES // 4,
-               "sampled_faces": SAMPLED_FACES // 4, "pool_size": 8}),
+        train={"clean_fraction": 1 / 6, **_BATCH4}),
     # It leads at 1,500 steps on every held-back mesh and level (validation_levels_batch4): the
     # long run of its control, blend_clean_noise_20k, with the batch (over several sessions,
     # resumed exactly from its committed state).
     Arm("blend_clean_noise_batch4_20k", "blend_clean_noise_20k with blend_clean_noise_batch4's four 1,250-face "
         "patches per step (500 loss faces each) on the same schedule", network=_BLEND_NOISE,
-        train={**_LONG_RUN, "batch": 4, "patch_faces": PATCH_FACES // 4, "sampled_faces": SAMPLED_FACES // 4,
-               "pool_size": 8}),
+        train={**_LONG_RUN, **_BATCH4}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 

@@ -132,7 +132,7 @@ def umbrella_operator(vertex_count: int, faces: np.ndarray) -> scipy.sparse.csr_
     filters' papers assume.
     """
     faces = np.asarray(faces, dtype=np.int64)
-    edges = unique_edges(faces) if len(faces) else np.zeros((0, 2), dtype=np.int64)
+    edges = unique_edges(faces)
     rows = np.concatenate([edges[:, 0], edges[:, 1]])
     cols = np.concatenate([edges[:, 1], edges[:, 0]])
     degree = np.bincount(rows, minlength=vertex_count)

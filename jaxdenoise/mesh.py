@@ -198,7 +198,10 @@ def face_barycentres(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
 
 def unique_edges(faces: np.ndarray) -> np.ndarray:
-    """``[n_edge, 2]`` the undirected edges of the mesh, each once, smaller index first."""
+    """``[n_edge, 2]`` the undirected edges of the mesh, each once, smaller index first (none for
+    no faces)."""
+    if len(faces) == 0:
+        return np.zeros((0, 2), dtype=np.int64)
     edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
     low, high = edges.min(axis=1).astype(np.int64), edges.max(axis=1).astype(np.int64)
     # One integer key per edge: a 1-D unique is several times faster than unique(axis=0).

@@ -55,3 +55,23 @@ def test_the_gap_is_the_committed_bars_value_minus_its_bar(name):
     for level in got:
         assert sum(r["value"] for r in rows if r["metric"] == "gap_share_deg" and r["level"] == level) \
             == pytest.approx(got[level], abs=1e-12)
+
+
+def test_a_results_name_with_a_folder_is_refused(capsys):
+    with pytest.raises(SystemExit) as stop:
+        bench_bar_gap.main(["--quality", "../quality"])
+    assert stop.value.code == 2
+    assert "is not a results name" in capsys.readouterr().err
+
+
+def test_a_quality_file_on_meshes_the_baselines_never_scored_is_refused_by_name(tmp_path, monkeypatch):
+    rows = [{"metric": "angular_error", "value": 3.0, "unit": "deg", "mesh": "ghost", "level": "n1",
+             "draw": 0, "source": "fresh"}]
+    (tmp_path / "other.json").write_text(json.dumps({"rows": rows}))
+    monkeypatch.setattr(bench_bar_gap, "RESULTS", tmp_path)
+    with pytest.raises(SystemExit, match="no fresh noise on ghost"):
+        bench_bar_gap.main(["--quality", "other"])
+    (tmp_path / "empty.json").write_text(json.dumps({"rows": []}))
+    with pytest.raises(SystemExit, match="no fresh-noise angular_error rows"):
+        bench_bar_gap.main(["--quality", "empty"])
+    assert not (tmp_path / "bar_gap.json").exists()
