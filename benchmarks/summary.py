@@ -612,6 +612,13 @@ def bar_gap_section() -> list[str]:
     return out
 
 
+def wall_minutes(row: dict) -> str:
+    """An arm's wall time in minutes, and how many of its steps it covers where not all."""
+    timed, steps = row.get("timed_steps", row.get("steps")), row.get("steps")
+    minutes = f"{row['value'] / 60:.0f}"
+    return minutes if timed == steps else f"{minutes} ({timed:,} of {steps:,} steps timed)"
+
+
 def research_section() -> list[str]:
     result = load("research")
     if not result:
@@ -636,7 +643,7 @@ def research_section() -> list[str]:
                      " / ".join(f"{after[level]:.2f}" for level in ("n1", "n2", "n3", "all") if level in after),
                      f"{crease[0]['value']:.2f}" if crease else "", f"{away[0]['value']:.2f}" if away else "",
                      " / ".join(f"{v:.1f}" for _, v in by_step) if by_step else "not scored",
-                     f"{late[0]['value']:.2f}" if late else "", f"{wall[0]['value'] / 60:.0f}" if wall else ""])
+                     f"{late[0]['value']:.2f}" if late else "", wall_minutes(wall[0]) if wall else ""])
     return section("Issue 26's research arms", "research", result,
                    "Short runs from scratch (`python -m experiments.research`); an arm that changes the network "
                    "sees the examples and loss faces of the reference arm, in its order. Validation (degrees) on the held-back training meshes at "
@@ -698,7 +705,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_uniform_faces", "The channel network's short arm with uniform loss "
                                                             "faces against half next to creases, by level"),
                         ("validation_levels_batch4", "The channel network's short arm with four small patches "
-                                                     "per step against one, by level")):
+                                                     "per step against one, by level"),
+                        ("validation_levels_batch4_20k", "The long run with four small patches per step against "
+                                                         "its control and the low route's network, by level")):
         result = load(name)
         if not result:
             continue

@@ -305,9 +305,11 @@ def cad_meshes(meshes) -> list:
 
 
 def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int,
-             unregistered: bool = False) -> list[dict]:
+             unregistered: bool = False, timed_steps: int | None = None) -> list[dict]:
     """The arm's rows: validation by step, training loss per window, the crease error per mesh and
-    on average, the wall time. ``unregistered``: the arm's loss is a Chamfer distance."""
+    on average, the wall time. ``unregistered``: the arm's loss is a Chamfer distance.
+    ``timed_steps``: the steps ``wall_s`` covers (default ``steps``); a session stopped at a
+    checkpoint leaves no time behind, so a resumed run's wall time covers fewer steps than it has."""
     common = {"arm": arm.name, "changed": arm.changed}
     # A Chamfer arm validates by its loss, in units of the bounding-box diagonal.
     metric, unit = ("validation_chamfer", "bbox_diagonal") if unregistered else ("validation_deg", "deg")
@@ -331,7 +333,8 @@ def arm_rows(arm: Arm, history: list, creases: dict, wall_s: float, steps: int,
         if values:
             rows.append({"metric": metric, "value": sum(values) / len(values), "unit": "deg", "mesh": "mean",
                          "meshes": len(values), **common})
-    rows.append({"metric": "wall_s", "value": wall_s, "unit": "s", "steps": steps, **common})
+    rows.append({"metric": "wall_s", "value": wall_s, "unit": "s", "steps": steps,
+                 "timed_steps": steps if timed_steps is None else timed_steps, **common})
     return rows
 
 
@@ -499,7 +502,7 @@ def run_arm(arm: Arm, base: ExperimentConfig, root: Path, stream=None) -> list[d
         print(f"  clean {name}: near creases {errors['near']:.2f} deg, away {errors['away']:.2f}", file=stream,
               flush=True)
     rows = arm_rows(arm, result.history, creases, sum(s["wall_s"] for s in sessions), result.state.step,
-                    config.train.unregistered)
+                    config.train.unregistered, timed_steps=sum(s["to_step"] - s["from_step"] for s in sessions))
     rows += crease_step_rows(arm, by_step, result.state.step)
     if first is not None:
         rows += cascade_rows(arm, config.train, held_back, first, (result.params, config.train.network), stream)

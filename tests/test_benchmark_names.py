@@ -122,6 +122,14 @@ def test_the_summary_has_a_section_for_each_committed_results_file():
     assert "do not edit by hand" in text
 
 
+def test_a_research_arm_s_wall_time_says_when_it_covers_only_some_of_its_steps():
+    from benchmarks.summary import wall_minutes
+
+    assert wall_minutes({"value": 600.0, "steps": 1500, "timed_steps": 1500}) == "10"
+    assert wall_minutes({"value": 600.0, "steps": 1500}) == "10"  # rows from before timed_steps
+    assert wall_minutes({"value": 4410.8, "steps": 20000, "timed_steps": 12634}) == "74 (12,634 of 20,000 steps timed)"
+
+
 def test_a_subset_keeps_the_names_given_and_refuses_an_unknown_one_naming_the_known():
     from benchmarks.common import subset
 

@@ -78,8 +78,20 @@ def test_two_arms_run_write_their_rows_and_a_rerun_continues(tmp_path):
     assert [r["step"] for r in reference if r["metric"] == "validation_deg"] == [2, 3]
     assert sum(r["metric"] == "wall_s" for r in reference) == 1
     assert any(r["arm"] == "bilateral_edges" for r in rows)  # the other arm's rows are kept
-    sessions = json.loads((tmp_path / "experiments/checkpoints/research/reference/run.json").read_text())["sessions"]
+    run_file = tmp_path / "experiments/checkpoints/research/reference/run.json"
+    sessions = json.loads(run_file.read_text())["sessions"]
     assert [(s["from_step"], s["to_step"]) for s in sessions] == [(0, 2), (2, 3)]
+    (wall,) = [r for r in reference if r["metric"] == "wall_s"]
+    assert (wall["steps"], wall["timed_steps"]) == (3, 3)
+    assert wall["value"] == pytest.approx(sum(s["wall_s"] for s in sessions))
+    # A session killed after its checkpoint records no time: the wall time then says how many
+    # steps it covers, not all of them.
+    saved = json.loads(run_file.read_text())
+    run_file.write_text(json.dumps({**saved, "sessions": []}))
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert research.main(["reference", "--base", "test", "--root", str(tmp_path), "--set", "train.steps=4"]) == 0
+    (wall,) = [r for r in json.loads(results.read_text())["rows"] if r["arm"] == "reference" and r["metric"] == "wall_s"]
+    assert (wall["steps"], wall["timed_steps"]) == (4, 1)
 
 
 def test_the_cascade_arm_runs_on_the_reference_model_and_weighs_itself_against_the_refinement(tmp_path):
