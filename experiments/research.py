@@ -245,6 +245,12 @@ ARMS = (
     Arm("blend_clean_noise_batch4_20k", "blend_clean_noise_20k with blend_clean_noise_batch4's four 1,250-face "
         "patches per step (500 loss faces each) on the same schedule", network=_BLEND_NOISE,
         train={**_LONG_RUN, **_BATCH4}),
+    # It ends level with its control (validation_levels_batch4_20k): the batch reached the same
+    # endpoint sooner. Four meshes per step average out more of each step's noise, which is what
+    # lets a larger step pay; the batch at twice the rate, against the batch at 1,500 steps:
+    Arm("blend_clean_noise_batch4_rate2", "blend_clean_noise_batch4 at twice the learning rate (2e-3, constant): "
+        "the same examples and loss faces in the same order", network=_BLEND_NOISE,
+        train={"clean_fraction": 1 / 6, **_BATCH4, "learning_rate": 2e-3}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
