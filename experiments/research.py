@@ -251,6 +251,14 @@ ARMS = (
     Arm("blend_clean_noise_batch4_rate2", "blend_clean_noise_batch4 at twice the learning rate (2e-3, constant): "
         "the same examples and loss faces in the same order", network=_BLEND_NOISE,
         train={"clean_fraction": 1 / 6, **_BATCH4, "learning_rate": 2e-3}),
+    # Five long runs end within 0.29 of one another: training levers change the speed, not the
+    # endpoint, so the next lever is what a layer can express. FeaSt's softmax runs over matrices,
+    # so no logit can make a neighbour count less in the mean, which is what a bilateral filter
+    # does across a crease; bilateral_edges gave the logits its inputs and changed nothing.
+    Arm("blend_clean_noise_neighbour_weights", "blend_clean_noise with the level-0 means weighted per matrix by "
+        "exp(-g r_m . (|n_i - n_j|^2, |p_i - p_j|^2 in spacings)), normalised over the neighbours, r learned from 0 "
+        "(UNetConfig.neighbour_weights='bilateral', beyond the paper)",
+        network={**_BLEND_NOISE, "neighbour_weights": "bilateral"}, train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 

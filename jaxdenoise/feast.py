@@ -12,6 +12,16 @@ level rather than from ``x``: ``"bilateral"`` gives ``|n_i - n_j|^2`` and ``|p_i
 the logarithm of a bilateral filter's weight (a Gaussian in each), so the softmax can give a
 matrix the weight a bilateral filter gives a neighbour, which ``u.x_i + v.x_j`` cannot form.
 
+With ``neighbour_weights`` (an extension beyond the paper) the mean ``1 / |S_i|`` becomes a
+weighted mean per weight matrix: neighbour j of i counts ``w_ijm / sum_{k in S_i} w_ikm`` with
+``w_ijm = exp(-g r_m . f_ij)``, ``f_ij`` the two ``"bilateral"`` features and ``r [2, M]``
+learned (``g``, :data:`NEIGHBOUR_WEIGHT_GAIN`, lets Adam's steps reach a bilateral filter's
+scales in a few hundred steps). This is what the edge terms cannot give: a softmax over matrices
+shares one neighbourhood among all of them, so a logit can pick a matrix for an edge but never make
+an edge count less than another in the mean. Started at ``r = 0`` every weight is 1 and the layer
+is the paper's; a matrix with large ``r`` is a bilateral filter of its input, one with ``r = 0``
+a plain mean. The self-loop has ``f = 0``, so every sum is at least 1.
+
 The softmax runs over the M weight matrices, never over neighbours. Shapes: ``x [n_node_pad, D]``,
 ``W [M, D, E]``, ``u, v [D, M]``, ``c [M]``, ``b [E]``; edges are the graph's (sender j, receiver i)
 pairs, sorted by receiver, self-loops included.
@@ -62,6 +72,12 @@ BIAS_STD = 0.01
 
 #: Edge features an assignment can add (see the module docstring), and how many numbers each gives.
 EDGE_KINDS = {"bilateral": 2, "offsets": 3}
+#: ``g`` of the neighbour weights: ``w = exp(-g r . f)``. A bilateral filter tuned on the training
+#: meshes weighs by ``exp(-|n_i - n_j|^2 / (2 * 0.6^2))`` (``r`` of about 0.28 per unit of ``g``);
+#: at Adam's 1e-3 a step moves ``r`` by about 1e-3, so that scale is a few hundred steps away.
+NEIGHBOUR_WEIGHT_GAIN = 5.0
+# exp of at most this: finite weights (in float32) even for a large negative r.
+_MAX_WEIGHT_EXPONENT = 30.0
 
 
 class EdgeGuide(NamedTuple):
@@ -136,11 +152,13 @@ def pick_layout(d_in: int, d_out: int, m: int) -> str:
     return "aggregate_first" if d_in <= d_out else "transform_first"
 
 
-def n_params(d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper", edge_features: int = 0) -> int:
+def n_params(d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper", edge_features: int = 0,
+             neighbour_weights: bool = False) -> int:
     """Closed-form parameter count of one layer: ``M D E + E + (2 or 1) M D + M``, plus ``F M``
-    with ``edge_features`` F."""
+    with ``edge_features`` F and ``2 M`` with ``neighbour_weights``."""
     n_assign = 2 if assignment == "paper" else 1
-    return m * d_in * d_out + d_out + n_assign * m * d_in + m + edge_features * m
+    return (m * d_in * d_out + d_out + n_assign * m * d_in + m + edge_features * m
+            + (2 * m if neighbour_weights else 0))
 
 
 def he_std(d_in: int, m: int) -> float:
@@ -151,14 +169,16 @@ def he_std(d_in: int, m: int) -> float:
 
 
 def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper",
-                weight_std: float = WEIGHT_STD, bias_std: float = BIAS_STD, edge_features: int = 0) -> dict:
+                weight_std: float = WEIGHT_STD, bias_std: float = BIAS_STD, edge_features: int = 0,
+                neighbour_weights: bool = False) -> dict:
     """Layer parameters: weights ~ N(0, ``weight_std``) (0.05, as the reference), biases (``b``,
     ``c``) ~ N(0, ``bias_std``) (0.01, the reference's; 0 starts them at zero), the assignment
     weights ``u`` and ``v`` ~ N(0, 0.05) (the reference's).
 
     Returns ``{"W": [M, D, E], "b": [E], "u": [D, M], "c": [M]}`` plus ``"v": [D, M]`` for the
-    ``"paper"`` assignment, and ``"e": [F, M]`` of zeros with ``edge_features`` F > 0: the layer
-    then starts as it would without them. The other parameters are drawn as without them.
+    ``"paper"`` assignment, ``"e": [F, M]`` of zeros with ``edge_features`` F > 0 and ``"r": [2, M]``
+    of zeros with ``neighbour_weights``: the layer then starts as it would without them. The other
+    parameters are drawn as without them.
     """
     check_options(assignment=assignment)
     k_w, k_b, k_u, k_v, k_c = jax.random.split(key, 5)
@@ -172,6 +192,8 @@ def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: A
         params["v"] = WEIGHT_STD * jax.random.normal(k_v, (d_in, m), jnp.float32)
     if edge_features:
         params["e"] = jnp.zeros((edge_features, m), jnp.float32)
+    if neighbour_weights:
+        params["r"] = jnp.zeros((EDGE_KINDS["bilateral"], m), jnp.float32)
     return params
 
 
@@ -183,19 +205,54 @@ def check_options(assignment: str | None = None, layout: str | None = None) -> N
         raise ValueError(f"layout must be one of {LAYOUTS}, got {layout!r}")
 
 
+class _EdgeTerms(NamedTuple):
+    """What a layer adds to the paper's per edge: the edge-feature ``kinds`` of its logits, the
+    level's ``guide``, and with neighbour weights ``inv_total [n_node_pad, M]``, one over each
+    receiver's sum of weights (None without)."""
+
+    kinds: tuple
+    guide: EdgeGuide
+    inv_total: jnp.ndarray | None
+
+
 def assignment_logits(params: dict, x: jnp.ndarray, graph: PaddedGraph, assignment: Assignment,
                       edges: tuple | None = None) -> jnp.ndarray:
     """``[n_edge_pad, M]`` logits of eq. 2 on the edge list (the reference form); ``edges`` is
     ``(edge_kinds, guide)`` or None (see :func:`feast`)."""
-    return _edge_logits(params, x, graph.senders, graph.receivers, assignment, edges)
+    terms = None if edges is None else _EdgeTerms(edges[0], edges[1], None)
+    return _edge_logits(params, x, graph.senders, graph.receivers, assignment, terms)
+
+
+def unnormalised_weights(params: dict, guide: EdgeGuide, receivers: jnp.ndarray, senders: jnp.ndarray) -> jnp.ndarray:
+    """``[..., M]`` the unnormalised weights ``w_ijm = exp(-g r_m . f_ij)`` of the edges
+    ``senders -> receivers`` (see the module docstring)."""
+    f = edge_features(("bilateral",), guide, receivers, senders)
+    return jnp.exp(jnp.minimum(-NEIGHBOUR_WEIGHT_GAIN * (f @ params["r"]), _MAX_WEIGHT_EXPONENT))
+
+
+def _inverse_totals(params, guide, graph: PaddedGraph) -> jnp.ndarray:
+    """``[n_node_pad, M]``: one over each receiver's sum of neighbour weights over its edges (the
+    self-loop's weight is 1, so the sum is at least 1 on real nodes); 0 on padding."""
+    w = unnormalised_weights(params, guide, graph.receivers, graph.senders)
+    total = jax.ops.segment_sum(w, graph.receivers, num_segments=graph.node_mask.shape[0], indices_are_sorted=True)
+    return jnp.where(graph.node_mask[:, None], 1.0 / jnp.maximum(total, 1.0), 0.0)
 
 
 def _with_edge_terms(logits, params, edges, receivers, senders):
-    """``logits`` plus ``e_m . f_ij`` for the edges ``senders -> receivers`` (``edges`` None: as is)."""
-    if edges is None:
+    """``logits`` plus ``e_m . f_ij`` for the edges ``senders -> receivers`` (no kinds: as is)."""
+    if edges is None or not edges.kinds:
         return logits
-    kinds, guide = edges
-    return logits + edge_features(kinds, guide, receivers, senders) @ params["e"]
+    return logits + edge_features(edges.kinds, edges.guide, receivers, senders) @ params["e"]
+
+
+def _coefficients(logits, params, edges, receivers, senders):
+    """What multiplies ``W_m x_j`` for the edges ``senders -> receivers``: the assignment's
+    softmax, times the normalised neighbour weight where the layer has them (the uniform mean's
+    ``1 / |S_i|`` is applied by :func:`feast` afterwards)."""
+    q = jax.nn.softmax(logits, axis=-1)
+    if edges is None or edges.inv_total is None:
+        return q
+    return q * unnormalised_weights(params, edges.guide, receivers, senders) * edges.inv_total[receivers]
 
 
 def _edge_logits(params, x, senders, receivers, assignment, edges=None):
@@ -209,8 +266,14 @@ def _edge_logits(params, x, senders, receivers, assignment, edges=None):
     return _with_edge_terms(logits, params, edges, receivers, senders)
 
 
-def _table_logits(params, x, neighbours, assignment, rows_are, edges=None):
-    """``[n_node, K, M]`` logits for the table's edges.
+def _edge_coefficients(params, x, senders, receivers, assignment, edges=None):
+    """``[n_edge, M]`` coefficients (:func:`_coefficients`) of an edge list."""
+    logits = _edge_logits(params, x, senders, receivers, assignment, edges)
+    return _coefficients(logits, params, edges, receivers, senders)
+
+
+def _table_coefficients(params, x, neighbours, assignment, rows_are, edges=None):
+    """``[n_node, K, M]`` coefficients (:func:`_coefficients`) of the table's edges.
 
     ``rows_are="receivers"``: entry (i, k) is the edge neighbours[i, k] -> i;
     ``rows_are="senders"``: entry (j, k) is the edge j -> neighbours[j, k] (the same edges in a
@@ -228,18 +291,16 @@ def _table_logits(params, x, neighbours, assignment, rows_are, edges=None):
         logits = other - own + params["c"]
     else:
         logits = own - other + params["c"]
-    if edges is None:
-        return logits
     rows = jnp.broadcast_to(jnp.arange(x.shape[0])[:, None], neighbours.shape)
-    if rows_are == "receivers":
-        return _with_edge_terms(logits, params, edges, rows, neighbours)
-    return _with_edge_terms(logits, params, edges, neighbours, rows)
+    receivers, senders = (rows, neighbours) if rows_are == "receivers" else (neighbours, rows)
+    logits = _with_edge_terms(logits, params, edges, receivers, senders)
+    return _coefficients(logits, params, edges, receivers, senders)
 
 
 def _aggregate_first(params, x, graph: PaddedGraph, assignment, edges=None):
     """``[n_node, M*D]``: sum_j q_m(i, j) x_j per receiver, over the table then the overflow."""
     n_node, d_in = x.shape
-    q = jax.nn.softmax(_table_logits(params, x, graph.neighbours, assignment, "receivers", edges), axis=-1)
+    q = _table_coefficients(params, x, graph.neighbours, assignment, "receivers", edges)
     summed = jnp.einsum("nkm,nkd->nmd", q, x[graph.neighbours]).reshape(n_node, -1)
     return summed + _edges_aggregate(params, x, graph.overflow_senders, graph.overflow_receivers, assignment, True,
                                      edges)
@@ -247,14 +308,14 @@ def _aggregate_first(params, x, graph: PaddedGraph, assignment, edges=None):
 
 def _edges_aggregate(params, x, s, r, assignment, sorted_receivers, edges=None):
     """``[n_node, M*D]`` of aggregate-first over an edge list: per edge ``q (outer) x_j``."""
-    q = jax.nn.softmax(_edge_logits(params, x, s, r, assignment, edges), axis=-1)
+    q = _edge_coefficients(params, x, s, r, assignment, edges)
     outer = (q[:, :, None] * x[s][:, None, :]).reshape(s.shape[0], -1)
     return jax.ops.segment_sum(outer, r, num_segments=x.shape[0], indices_are_sorted=sorted_receivers)
 
 
 def _edges_transform(params, z, x, s, r, assignment, sorted_receivers, edges=None):
     """``[n_node, E]`` of transform-first over an edge list: gathers the M*E-wide ``Z[j]`` per edge."""
-    q = jax.nn.softmax(_edge_logits(params, x, s, r, assignment, edges), axis=-1)
+    q = _edge_coefficients(params, x, s, r, assignment, edges)
     messages = jnp.einsum("em,emf->ef", q, z[s])
     return jax.ops.segment_sum(messages, r, num_segments=x.shape[0], indices_are_sorted=sorted_receivers)
 
@@ -267,7 +328,7 @@ def _transform_first(params, z, x, graph: PaddedGraph, assignment, edges=None):
     summed with a sorted segment sum.
     """
     n_node, _, d_out = z.shape
-    q = jax.nn.softmax(_table_logits(params, x, graph.neighbours, assignment, "senders", edges), axis=-1)
+    q = _table_coefficients(params, x, graph.neighbours, assignment, "senders", edges)
     messages = jnp.einsum("nkm,nme->nke", q, z).reshape(-1, d_out)
     summed = jax.ops.segment_sum(
         messages[graph.edge_slots], graph.receivers, num_segments=n_node, indices_are_sorted=True
@@ -277,11 +338,14 @@ def _transform_first(params, z, x, graph: PaddedGraph, assignment, edges=None):
                                      edges)
 
 
-def _summed(params, x, guide, *, graph: PaddedGraph, assignment, layout, edge_kinds) -> jnp.ndarray:
-    """``[n_node, E]``: sum over j in S_i and over m of q_m(x_i, x_j) W_m x_j, by ``layout``."""
+def _summed(params, x, guide, *, graph: PaddedGraph, assignment, layout, edge_kinds, weighted) -> jnp.ndarray:
+    """``[n_node, E]``: sum over j in S_i and over m of q_m(x_i, x_j) W_m x_j, by ``layout``
+    (with ``weighted``, each term times its normalised neighbour weight)."""
     w = params["W"]
     m, d_in, d_out = w.shape
-    edges = (edge_kinds, guide) if edge_kinds else None
+    edges = None
+    if edge_kinds or weighted:
+        edges = _EdgeTerms(edge_kinds, guide, _inverse_totals(params, guide, graph) if weighted else None)
     if layout.endswith("transform_first"):
         z = jnp.einsum("nd,mde->nme", x, w)
         if layout == "transform_first":
@@ -304,6 +368,7 @@ def feast(
     checkpoint: bool = True,
     edge_kinds: tuple[str, ...] = (),
     guide: EdgeGuide | None = None,
+    neighbour_weights: bool = False,
 ) -> jnp.ndarray:
     """One FeaSt convolution: ``x [n_node_pad, D] -> [n_node_pad, E]``, zero on padding rows.
 
@@ -320,7 +385,10 @@ def feast(
       edge_kinds: edge features added to the assignment (:data:`EDGE_KINDS`; an extension beyond
         the paper), from ``guide``; ``params`` then holds ``"e"`` (:func:`init_params` with
         ``edge_features=n_edge_features(edge_kinds)``).
-      guide: the level's :class:`EdgeGuide`, needed with ``edge_kinds``.
+      guide: the level's :class:`EdgeGuide`, needed with ``edge_kinds`` or ``neighbour_weights``.
+      neighbour_weights: the mean over neighbours weighted per matrix by the learned
+        ``exp(-g r_m . f_ij)`` (the module docstring; an extension beyond the paper); ``params``
+        then holds ``"r"`` (:func:`init_params` with ``neighbour_weights=True``).
     """
     check_options(assignment, layout)
     w = params["W"]
@@ -334,14 +402,26 @@ def feast(
         if "e" not in params or tuple(params["e"].shape) != wanted:
             got = tuple(params["e"].shape) if "e" in params else None
             raise ValueError(f"edge_kinds {edge_kinds} need params['e'] of shape {wanted}, got {got}")
+    if neighbour_weights:
+        if guide is None:
+            raise ValueError("neighbour_weights=True needs an EdgeGuide of the level (guide=...)")
+        wanted = (EDGE_KINDS["bilateral"], m)
+        if "r" not in params or tuple(params["r"].shape) != wanted:
+            got = tuple(params["r"].shape) if "r" in params else None
+            raise ValueError(f"neighbour_weights=True needs params['r'] of shape {wanted}, got {got}")
     if layout == "auto":
         layout = pick_layout(d_in, d_out, m)
     elif layout == "edges":
         layout = "edges_" + pick_layout(d_in, d_out, m)
     # Empty table slots and padding edges read the padding node: it must hold zeros.
     x = jnp.where(graph.node_mask[:, None], x, 0.0)
-    summed_fn = partial(_summed, graph=graph, assignment=assignment, layout=layout, edge_kinds=tuple(edge_kinds))
+    summed_fn = partial(_summed, graph=graph, assignment=assignment, layout=layout, edge_kinds=tuple(edge_kinds),
+                        weighted=bool(neighbour_weights))
     # Recomputing the per-edge part in backward keeps no [n_node, K, ...] residuals.
-    summed = (jax.checkpoint(summed_fn) if checkpoint else summed_fn)(params, x, guide if edge_kinds else None)
-    y = summed * graph.inv_support[:, None] + params["b"]
+    summed = (jax.checkpoint(summed_fn) if checkpoint else summed_fn)(
+        params, x, guide if edge_kinds or neighbour_weights else None)
+    # The weighted mean is normalised per edge already; the paper's mean divides by |S_i| here.
+    if not neighbour_weights:
+        summed = summed * graph.inv_support[:, None]
+    y = summed + params["b"]
     return jnp.where(graph.node_mask[:, None], y, 0.0)

@@ -35,6 +35,7 @@ BIAS_INITS = ("random", "zero")
 EDGE_INPUTS = ("none", "bilateral")
 POSITIONS = ("features", "assignment")
 HEAD_OUTPUTS = ("free", "blend")
+NEIGHBOUR_WEIGHTS = ("uniform", "bilateral")
 # The level each convolution runs on (conv_shapes' names).
 CONV_LEVELS = {"down0": 0, "down1": 1, "bottom0": 2, "bottom1": 2, "up1": 1, "fuse1": 1, "up0": 0, "fuse0": 0}
 
@@ -107,6 +108,14 @@ class UNetConfig:
         normal (weight one on it), so the network starts as the identity and can only weigh
         filtered normals, never make up one. A crease kept by the noisy normal or a bilateral
         pass stays a blend weight away.
+      neighbour_weights: ``"uniform"`` (the paper: each convolution takes the plain mean over a
+        face's neighbours) or ``"bilateral"``, an extension beyond the paper: each level-0
+        convolution's mean is weighted per weight matrix by ``exp(-g r_m . f_ij)``, with ``f_ij``
+        the input normals' ``|n_i - n_j|^2`` and the barycentres' ``|p_i - p_j|^2`` in local
+        spacings and ``r`` learned (:mod:`jaxdenoise.feast`), normalised over the neighbours, so a
+        matrix can filter as a bilateral filter does and leave out the far side of a crease,
+        which the assignment's softmax over matrices cannot. ``r`` starts at zero, so the network
+        starts as the paper's. Rotation-invariant; the coarse levels keep the plain mean.
     """
 
     m: int = 9
@@ -130,6 +139,7 @@ class UNetConfig:
     positions: str = "features"
     head_output: str = "free"
     noise_channel: bool = False
+    neighbour_weights: str = "uniform"
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -160,7 +170,7 @@ class UNetConfig:
             raise ValueError(f"blend_bilateral={self.blend_bilateral} adds bases to the blend of filter_blend, "
                              f"which is off (0): set filter_blend >= 1 too")
         for name, allowed in (("bias_init", BIAS_INITS), ("edge_inputs", EDGE_INPUTS), ("positions", POSITIONS),
-                              ("head_output", HEAD_OUTPUTS)):
+                              ("head_output", HEAD_OUTPUTS), ("neighbour_weights", NEIGHBOUR_WEIGHTS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.head_output == "blend" and not self.filter_blend:
@@ -236,9 +246,15 @@ def edge_kinds(config: UNetConfig, name: str) -> tuple[str, ...]:
     return kinds
 
 
+def neighbour_weighted(config: UNetConfig, name: str) -> bool:
+    """Whether convolution ``name`` weighs its neighbours (``neighbour_weights``: level 0 only)."""
+    return config.neighbour_weights == "bilateral" and CONV_LEVELS[name] == 0
+
+
 def n_params(config: UNetConfig) -> int:
     """Closed-form parameter count."""
-    convs = sum(fst.n_params(d, e, config.m, config.assignment, fst.n_edge_features(edge_kinds(config, name)))
+    convs = sum(fst.n_params(d, e, config.m, config.assignment, fst.n_edge_features(edge_kinds(config, name)),
+                             neighbour_weighted(config, name))
                 for name, (d, e) in conv_shapes(config).items())
     h = config.head_width
     heads = sum(d * h + h + h * 3 + 3 for d in head_inputs(config).values())
@@ -266,7 +282,8 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     for k, (name, (d_in, d_out)) in zip(keys, convs.items()):
         std = fst.he_std(d_in, config.m) if he else fst.WEIGHT_STD
         params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment, weight_std=std, bias_std=bias_std,
-                                       edge_features=fst.n_edge_features(edge_kinds(config, name)))
+                                       edge_features=fst.n_edge_features(edge_kinds(config, name)),
+                                       neighbour_weights=neighbour_weighted(config, name))
     head_keys = keys[len(convs):]
     for i, (name, d_in) in enumerate(heads.items()):
         params[name] = {
@@ -478,10 +495,11 @@ def apply(
     slope = config.negative_slope
 
     def conv(name, x, graph):
-        kinds = edge_kinds(config, name)
+        kinds, weighted = edge_kinds(config, name), neighbour_weighted(config, name)
         return fst.feast(
             params[name], x, graph, assignment=config.assignment, layout=config.layout, checkpoint=config.checkpoint,
-            edge_kinds=kinds, guide=guides[CONV_LEVELS[name]] if kinds else None,
+            edge_kinds=kinds, guide=guides[CONV_LEVELS[name]] if kinds or weighted else None,
+            neighbour_weights=weighted,
         )
 
     act = lambda x: jax.nn.leaky_relu(x, slope)  # noqa: E731
@@ -495,7 +513,8 @@ def apply(
         back = lambda normals: normals  # noqa: E731
     # The noisy normals in the frame the network works in, so the blend is there too.
     bases = blending_normals(features, g0, config, patch) if config.filter_blend else None
-    guides = level_guides(features, hierarchy) if config.edge_inputs != "none" or config.positions != "features" else None
+    guided = config.edge_inputs != "none" or config.positions != "features" or config.neighbour_weights != "uniform"
+    guides = level_guides(features, hierarchy) if guided else None
     first = features
     if config.positions == "assignment":  # the barycentres reach the assignment only, through the guides
         first = jnp.concatenate([features[:, :3], features[:, 6:]], axis=-1)

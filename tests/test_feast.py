@@ -284,3 +284,136 @@ def test_edge_terms_have_finite_gradients_and_start_as_the_plain_layer():
         feast.feast(plain, x, padded, edge_kinds=kinds, guide=feast.edge_guide(jnp.asarray(normals), jnp.asarray(positions), padded))
     with pytest.raises(ValueError, match="unknown edge feature kinds"):
         feast.n_edge_features(("angles",))
+
+
+def _dense_spacing_and_features(g, normals, positions):
+    """Float64 ``[i, j, 2]`` bilateral features (|n_i - n_j|^2, |p_i - p_j|^2 / s_ij^2) and the
+    adjacency, from the definitions (spacing: mean distance to the other neighbours)."""
+    n = g.n_node
+    adjacency = np.zeros((n, n))
+    adjacency[g.receivers, g.senders] = 1.0
+    pos, nrm = positions[:n].astype(np.float64), normals[:n].astype(np.float64)
+    distance = np.linalg.norm(pos[None, :, :] - pos[:, None, :], axis=-1)
+    others = adjacency * (1 - np.eye(n))
+    spacing = (others * distance).sum(1) / others.sum(1)
+    scale = 0.5 * (spacing[:, None] + spacing[None, :])
+    f = np.stack([np.sum((nrm[None] - nrm[:, None]) ** 2, -1), (distance / scale) ** 2], -1)
+    return adjacency, f
+
+
+@pytest.mark.parametrize("kinds", [(), ("bilateral", "offsets")])
+@pytest.mark.parametrize("layout, width", TABLE_WIDTHS)
+def test_neighbour_weights_match_a_dense_weighted_mean(kinds, layout, width):
+    # y_i = b + sum_m W_m sum_j q_ijm w_ijm x_j / sum_j w_ijm, w_ijm = exp(-g r_m . f_ij), in every
+    # layout and through the overflow list (width 4), with and without edge terms in the logits.
+    g = small_graph(1)
+    padded = pg.to_device(pg.pad_graph(g, width=width))
+    n_pad, n = padded.node_mask.shape[0], g.n_node
+    x = random_x(n_pad, 5, n, seed=3)
+    normals, positions = _guide(n_pad, n, seed=4)
+    guide = feast.edge_guide(jnp.asarray(normals), jnp.asarray(positions), padded)
+    params = feast.init_params(jax.random.key(2), 5, 7, m=4, edge_features=feast.n_edge_features(kinds),
+                               neighbour_weights=True)
+    rng = np.random.default_rng(5)
+    params["r"] = jnp.asarray(rng.uniform(-0.2, 0.6, size=(2, 4)).astype(np.float32))
+    if kinds:
+        params["e"] = jnp.asarray(rng.normal(size=params["e"].shape).astype(np.float32))
+    y = jax.jit(feast.feast, static_argnames=("layout", "edge_kinds", "neighbour_weights"))(
+        params, jnp.asarray(x), padded, layout=layout, edge_kinds=kinds, guide=guide, neighbour_weights=True)
+    p = {k: np.asarray(v, np.float64) for k, v in params.items()}
+    adjacency, f = _dense_spacing_and_features(g, normals, positions)
+    logits = (x[:n] @ p["u"])[:, None, :] + (x[:n] @ p["v"])[None, :, :] + p["c"]
+    if kinds:
+        pos = positions[:n].astype(np.float64)
+        distance = np.sqrt(f[..., 1])  # in local spacings
+        direction = pos[None, :, :] - pos[:, None, :]
+        length = np.linalg.norm(direction, axis=-1)
+        offset = direction * np.divide(distance, length, out=np.zeros_like(length), where=length > 0)[..., None]
+        logits = logits + np.concatenate([f, offset], -1) @ p["e"]
+    q = np.exp(logits - logits.max(-1, keepdims=True))
+    q /= q.sum(-1, keepdims=True)
+    w = np.exp(-feast.NEIGHBOUR_WEIGHT_GAIN * (f @ p["r"])) * adjacency[..., None]  # [i, j, m]
+    w /= w.sum(1, keepdims=True)
+    want = p["b"] + np.einsum("ijm,jme->ie", q * w, np.einsum("mde,jd->jme", p["W"], x[:n].astype(np.float64)))
+    np.testing.assert_allclose(np.asarray(y[:n]), want, rtol=1e-4, atol=1e-5)
+    assert np.all(np.asarray(y[n:]) == 0.0)
+    # The weights matter: the plain mean of the same layer is far from it.
+    plain = feast.feast({k: v for k, v in params.items() if k != "r"}, jnp.asarray(x), padded, layout=layout,
+                        edge_kinds=kinds, guide=guide)
+    assert float(jnp.max(jnp.abs(plain[:n] - y[:n]))) > 1e-2
+
+
+def test_neighbour_weights_start_as_the_paper_layer_and_learn_from_finite_gradients():
+    g = small_graph(1)
+    padded = pg.to_device(pg.pad_graph(g))
+    n_pad, n = padded.node_mask.shape[0], g.n_node
+    x = jnp.asarray(random_x(n_pad, 3, n, seed=6))
+    normals, positions = _guide(n_pad, n, seed=7)
+    normals[1] = normals[0]  # a pair of equal normals: the feature's square has a finite gradient there
+    params = feast.init_params(jax.random.key(8), 3, 4, m=3, neighbour_weights=True)
+    plain = feast.init_params(jax.random.key(8), 3, 4, m=3)
+    assert params["r"].shape == (2, 3) and float(jnp.abs(params["r"]).max()) == 0.0
+    assert all(np.array_equal(params[k], plain[k]) for k in plain)
+    assert feast.n_params(3, 4, 3, neighbour_weights=True) == feast.n_params(3, 4, 3) + 6
+
+    def f(params, normals, positions):
+        guide = feast.edge_guide(normals, positions, padded)
+        return jnp.sum(feast.feast(params, x, padded, guide=guide, neighbour_weights=True) ** 2)
+
+    start = f(params, jnp.asarray(normals), jnp.asarray(positions))
+    np.testing.assert_allclose(start, jnp.sum(feast.feast(plain, x, padded) ** 2), rtol=1e-5)
+    # At r = 0 the weights' gradient is the covariance of each edge's features with its term: not zero.
+    grads = jax.grad(f, argnums=(0, 1, 2))(params, jnp.asarray(normals), jnp.asarray(positions))
+    assert all(np.isfinite(np.asarray(a)).all() for a in jax.tree_util.tree_leaves(grads))
+    assert float(jnp.abs(grads[0]["r"]).min()) > 0.0
+    # A very negative r (weights of e^30 against the self-loop's 1) stays finite.
+    loud = {**params, "r": jnp.full((2, 3), -1e3)}
+    assert np.isfinite(np.asarray(jax.grad(f)(loud, jnp.asarray(normals), jnp.asarray(positions))["r"])).all()
+    with pytest.raises(ValueError, match="EdgeGuide"):
+        feast.feast(params, x, padded, neighbour_weights=True)
+    with pytest.raises(ValueError, match=r"params\['r'\] of shape \(2, 3\), got None"):
+        feast.feast(plain, x, padded, neighbour_weights=True,
+                    guide=feast.edge_guide(jnp.asarray(normals), jnp.asarray(positions), padded))
+
+
+def test_neighbour_weights_pick_out_one_side_of_a_crease():
+    # Two sides of a crease: a large range weight averages x over the receiver's own side only.
+    g = small_graph(1)
+    padded = pg.to_device(pg.pad_graph(g))
+    n_pad, n = padded.node_mask.shape[0], g.n_node
+    positions = np.zeros((n_pad, 3), np.float32)
+    positions[:n] = np.random.default_rng(9).normal(size=(n, 3))
+    side = np.zeros(n_pad, bool)
+    side[:n] = positions[:n, 0] > 0
+    normals = np.zeros((n_pad, 3), np.float32)
+    normals[:n] = np.where(side[:n, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    x = np.zeros((n_pad, 1), np.float32)
+    x[:n, 0] = side[:n]
+    params = feast.init_params(jax.random.key(0), 1, 1, m=1, bias_std=0.0, neighbour_weights=True)
+    params = {**params, "W": jnp.ones((1, 1, 1)), "r": jnp.asarray([[10.0], [0.0]])}
+    guide = feast.edge_guide(jnp.asarray(normals), jnp.asarray(positions), padded)
+    y = np.asarray(feast.feast(params, jnp.asarray(x), padded, guide=guide, neighbour_weights=True))[:n, 0]
+    mixed = np.asarray(feast.feast({k: v for k, v in params.items() if k != "r"}, jnp.asarray(x), padded))[:n, 0]
+    np.testing.assert_allclose(y, side[:n].astype(np.float32), atol=1e-6)
+    assert np.any((mixed > 0.05) & (mixed < 0.95))  # the plain mean mixes the sides where they meet
+
+
+@pytest.mark.parametrize("layout", ["aggregate_first", "transform_first"])
+def test_neighbour_weight_gradients_float64(layout):
+    # Against finite differences, through the normalisation and the guide's normals and positions.
+    g = pg.pad_graph(small_graph(0))
+    with jax.enable_x64(True):
+        graph = pg.to_device(g)
+        n_pad = graph.node_mask.shape[0]
+        x = jnp.asarray(random_x(n_pad, 3, 20), jnp.float64)
+        normals, positions = (jnp.asarray(a, jnp.float64) for a in _guide(n_pad, 20, seed=11))
+        params = feast.init_params(jax.random.key(7), 3, 4, m=3, neighbour_weights=True)
+        params = jax.tree_util.tree_map(lambda a: jnp.asarray(a, jnp.float64), params)
+        params["r"] = jnp.asarray(np.random.default_rng(12).uniform(0.0, 0.3, size=(2, 3)))
+
+        @jax.jit
+        def f(params, normals, positions):
+            guide = feast.edge_guide(normals, positions, graph)
+            return feast.feast(params, x, graph, layout=layout, guide=guide, neighbour_weights=True)
+
+        check_grads(f, (params, normals, positions), order=1, modes=("rev",), atol=1e-5, rtol=1e-5)

@@ -433,6 +433,25 @@ def test_bilateral_edge_inputs_start_as_the_plain_network_and_reach_the_output(s
     assert np.abs(moved - out)[:n_face].max() > 1e-4
 
 
+def test_neighbour_weights_start_as_the_plain_network_and_reach_the_output(sphere):
+    features, hierarchy, n_face = sphere
+    config = TINY.replace(neighbour_weights="bilateral", weight_init="he")
+    assert _count(config) == unet.n_params(config) == unet.n_params(TINY) + 3 * 2 * TINY.m  # down0, up0, fuse0
+    assert [n for n in unet.conv_shapes(config) if unet.neighbour_weighted(config, n)] == ["down0", "up0", "fuse0"]
+    params = unet.init_params(jax.random.key(4), config)
+    plain_config = config.replace(neighbour_weights="uniform")
+    plain = unet.init_params(jax.random.key(4), plain_config)
+    out = np.asarray(apply_jit(params, features, hierarchy, config))
+    np.testing.assert_allclose(out, np.asarray(apply_jit(plain, features, hierarchy, plain_config)), atol=1e-6)
+    # Every weighted layer changes the output once its r moves.
+    for name in ("down0", "up0", "fuse0"):
+        layer = {**params[name], "r": jnp.full_like(params[name]["r"], 2.0)}
+        moved = np.asarray(apply_jit({**params, name: layer}, features, hierarchy, config))
+        assert np.abs(moved - out)[:n_face].max() > 1e-4, name
+    with pytest.raises(ValueError, match="neighbour_weights must be one of"):
+        TINY.replace(neighbour_weights="gaussian")
+
+
 def test_positions_in_the_assignment_only_make_the_network_translation_invariant(sphere):
     # Architecture 9: the barycentres reach the assignments as offsets alone, so moving the
     # whole mesh changes nothing; with them as features (the paper) it does.
