@@ -259,6 +259,12 @@ ARMS = (
         "exp(-g r_m . (|n_i - n_j|^2, |p_i - p_j|^2 in spacings)), normalised over the neighbours, r learned from 0 "
         "(UNetConfig.neighbour_weights='bilateral', beyond the paper)",
         network={**_BLEND_NOISE, "neighbour_weights": "bilateral"}, train={"clean_fraction": 1 / 6}),
+    # It is below its control after the update on all nine held-back mesh-level pairs at 1,500
+    # steps, but so was the batch, whose lead was gone by 12,000: the long run of its control,
+    # blend_clean_noise_20k, with the neighbour weights (over several sessions, resumed exactly).
+    Arm("blend_clean_noise_neighbour_weights_20k", "blend_clean_noise_20k with the level-0 neighbour weights "
+        "(UNetConfig.neighbour_weights='bilateral') on the same schedule",
+        network={**_BLEND_NOISE, "neighbour_weights": "bilateral"}, train=_LONG_RUN),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
