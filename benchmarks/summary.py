@@ -707,7 +707,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_batch4", "The channel network's short arm with four small patches "
                                                      "per step against one, by level"),
                         ("validation_levels_batch4_20k", "The long run with four small patches per step against "
-                                                         "its control and the low route's network, by level")):
+                                                         "its control and the low route's network, by level"),
+                        ("validation_levels_neighbour_weights", "The neighbour-weight arm against itself with its "
+                                                                "learned weights set to a plain mean, by level")):
         result = load(name)
         if not result:
             continue
