@@ -259,12 +259,15 @@ ARMS = (
         "exp(-g r_m . (|n_i - n_j|^2, |p_i - p_j|^2 in spacings)), normalised over the neighbours, r learned from 0 "
         "(UNetConfig.neighbour_weights='bilateral', beyond the paper)",
         network={**_BLEND_NOISE, "neighbour_weights": "bilateral"}, train={"clean_fraction": 1 / 6}),
-    # It is below its control after the update on all nine held-back mesh-level pairs at 1,500
-    # steps, but so was the batch, whose lead was gone by 12,000: the long run of its control,
-    # blend_clean_noise_20k, with the neighbour weights (over several sessions, resumed exactly).
-    Arm("blend_clean_noise_neighbour_weights_20k", "blend_clean_noise_20k with the level-0 neighbour weights "
-        "(UNetConfig.neighbour_weights='bilateral') on the same schedule",
-        network={**_BLEND_NOISE, "neighbour_weights": "bilateral"}, train=_LONG_RUN),
+    # Its lead over the control is not the weights': with its learned r set to zero it scores the
+    # same to 0.04 on every held-back pair (validation_levels_neighbour_weights.json), and r moved
+    # at most 0.23 in 1,500 steps. Started at zero, the layer never finds range filtering; started
+    # with it (from a plain mean to twice the tuned bilateral strength over the matrices), does the
+    # network keep and use it?
+    Arm("blend_clean_noise_neighbour_spread", "blend_clean_noise_neighbour_weights with the matrices' range "
+        "coefficients started spread from 0 to twice the tuned bilateral filter's (UNetConfig.neighbour_start="
+        "'spread')", network={**_BLEND_NOISE, "neighbour_weights": "bilateral", "neighbour_start": "spread"},
+        train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 

@@ -170,14 +170,16 @@ def he_std(d_in: int, m: int) -> float:
 
 def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: Assignment = "paper",
                 weight_std: float = WEIGHT_STD, bias_std: float = BIAS_STD, edge_features: int = 0,
-                neighbour_weights: bool = False) -> dict:
+                neighbour_weights: bool = False, range_start: float = 0.0) -> dict:
     """Layer parameters: weights ~ N(0, ``weight_std``) (0.05, as the reference), biases (``b``,
     ``c``) ~ N(0, ``bias_std``) (0.01, the reference's; 0 starts them at zero), the assignment
     weights ``u`` and ``v`` ~ N(0, 0.05) (the reference's).
 
     Returns ``{"W": [M, D, E], "b": [E], "u": [D, M], "c": [M]}`` plus ``"v": [D, M]`` for the
     ``"paper"`` assignment, ``"e": [F, M]`` of zeros with ``edge_features`` F > 0 and ``"r": [2, M]``
-    of zeros with ``neighbour_weights``: the layer then starts as it would without them. The other
+    with ``neighbour_weights``, zeros except with ``range_start`` > 0: matrix m's coefficient of
+    ``|n_i - n_j|^2`` (``g r``) then starts at ``range_start * m / (M - 1)``, from a plain mean to a
+    range filter of that strength. At zeros the layer starts as it would without them. The other
     parameters are drawn as without them.
     """
     check_options(assignment=assignment)
@@ -193,7 +195,10 @@ def init_params(key: jax.Array, d_in: int, d_out: int, m: int = 9, assignment: A
     if edge_features:
         params["e"] = jnp.zeros((edge_features, m), jnp.float32)
     if neighbour_weights:
-        params["r"] = jnp.zeros((EDGE_KINDS["bilateral"], m), jnp.float32)
+        spread = jnp.linspace(0.0, range_start, m) if m > 1 else jnp.full((1,), range_start)
+        params["r"] = jnp.zeros((EDGE_KINDS["bilateral"], m), jnp.float32).at[0].set(spread / NEIGHBOUR_WEIGHT_GAIN)
+    elif range_start:
+        raise ValueError(f"range_start={range_start} starts neighbour weights, which are off (neighbour_weights=False)")
     return params
 
 

@@ -36,6 +36,7 @@ EDGE_INPUTS = ("none", "bilateral")
 POSITIONS = ("features", "assignment")
 HEAD_OUTPUTS = ("free", "blend")
 NEIGHBOUR_WEIGHTS = ("uniform", "bilateral")
+NEIGHBOUR_STARTS = ("uniform", "spread")
 # The level each convolution runs on (conv_shapes' names).
 CONV_LEVELS = {"down0": 0, "down1": 1, "bottom0": 2, "bottom1": 2, "up1": 1, "fuse1": 1, "up0": 0, "fuse0": 0}
 
@@ -116,6 +117,10 @@ class UNetConfig:
         matrix can filter as a bilateral filter does and leave out the far side of a crease,
         which the assignment's softmax over matrices cannot. ``r`` starts at zero, so the network
         starts as the paper's. Rotation-invariant; the coarse levels keep the plain mean.
+      neighbour_start: where ``neighbour_weights`` start: ``"uniform"`` (``r = 0``, the paper's
+        mean) or ``"spread"``: the matrices' range coefficients spread from 0 to twice the blend's
+        bilateral passes' (:data:`BLEND_BILATERAL`), so the layers have range-filtered
+        neighbourhoods of several strengths from the first step instead of having to find them.
     """
 
     m: int = 9
@@ -140,6 +145,7 @@ class UNetConfig:
     head_output: str = "free"
     noise_channel: bool = False
     neighbour_weights: str = "uniform"
+    neighbour_start: str = "uniform"
 
     def __post_init__(self):
         if len(self.widths) != N_LEVELS:
@@ -170,12 +176,16 @@ class UNetConfig:
             raise ValueError(f"blend_bilateral={self.blend_bilateral} adds bases to the blend of filter_blend, "
                              f"which is off (0): set filter_blend >= 1 too")
         for name, allowed in (("bias_init", BIAS_INITS), ("edge_inputs", EDGE_INPUTS), ("positions", POSITIONS),
-                              ("head_output", HEAD_OUTPUTS), ("neighbour_weights", NEIGHBOUR_WEIGHTS)):
+                              ("head_output", HEAD_OUTPUTS), ("neighbour_weights", NEIGHBOUR_WEIGHTS),
+                              ("neighbour_start", NEIGHBOUR_STARTS)):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {allowed}, got {getattr(self, name)!r}")
         if self.head_output == "blend" and not self.filter_blend:
             raise ValueError("head_output='blend' makes the head's normal a blend of filtered normals, and "
                              "filter_blend is off (0): set filter_blend >= 1 too")
+        if self.neighbour_start != "uniform" and self.neighbour_weights == "uniform":
+            raise ValueError(f"neighbour_start={self.neighbour_start!r} starts neighbour weights, which are off "
+                             f"(neighbour_weights='uniform'): set neighbour_weights='bilateral' too")
         fst.check_options(self.assignment, self.layout)
 
     @property
@@ -279,11 +289,14 @@ def init_params(key: jax.Array, config: UNetConfig = UNetConfig()) -> dict:
     params = {}
     he = config.weight_init == "he"
     bias_std = 0.0 if config.bias_init == "zero" else fst.BIAS_STD
+    # "spread": up to twice the coefficient of |n_i - n_j|^2 in the blend's bilateral passes.
+    range_start = 2.0 / (2.0 * BLEND_BILATERAL["sigma_range"] ** 2) if config.neighbour_start == "spread" else 0.0
     for k, (name, (d_in, d_out)) in zip(keys, convs.items()):
         std = fst.he_std(d_in, config.m) if he else fst.WEIGHT_STD
         params[name] = fst.init_params(k, d_in, d_out, config.m, config.assignment, weight_std=std, bias_std=bias_std,
                                        edge_features=fst.n_edge_features(edge_kinds(config, name)),
-                                       neighbour_weights=neighbour_weighted(config, name))
+                                       neighbour_weights=neighbour_weighted(config, name),
+                                       range_start=range_start if neighbour_weighted(config, name) else 0.0)
     head_keys = keys[len(convs):]
     for i, (name, d_in) in enumerate(heads.items()):
         params[name] = {

@@ -450,6 +450,21 @@ def test_neighbour_weights_start_as_the_plain_network_and_reach_the_output(spher
         assert np.abs(moved - out)[:n_face].max() > 1e-4, name
     with pytest.raises(ValueError, match="neighbour_weights must be one of"):
         TINY.replace(neighbour_weights="gaussian")
+    # The spread start: matrix m's |n_i - n_j|^2 coefficient from 0 to twice the blend's bilateral one.
+    spread = unet.init_params(jax.random.key(4), config.replace(neighbour_start="spread"))
+    strongest = 2.0 / (2.0 * unet.BLEND_BILATERAL["sigma_range"] ** 2)
+    for name in ("down0", "up0", "fuse0"):
+        np.testing.assert_allclose(np.asarray(spread[name]["r"][0]) * feast.NEIGHBOUR_WEIGHT_GAIN,
+                                   np.linspace(0.0, strongest, TINY.m), rtol=1e-6)
+        assert float(jnp.abs(spread[name]["r"][1]).max()) == 0.0
+        assert all(np.array_equal(spread[name][k], params[name][k]) for k in params[name] if k != "r")
+    assert "r" not in spread["down1"]
+    started = np.asarray(apply_jit(spread, features, hierarchy, config.replace(neighbour_start="spread")))
+    assert np.abs(started - out)[:n_face].max() > 1e-4
+    with pytest.raises(ValueError, match="neighbour_start='spread' starts neighbour weights, which are off"):
+        TINY.replace(neighbour_start="spread")
+    with pytest.raises(ValueError, match="range_start=1.0 starts neighbour weights"):
+        feast.init_params(jax.random.key(0), 3, 4, range_start=1.0)
 
 
 def test_positions_in_the_assignment_only_make_the_network_translation_invariant(sphere):
