@@ -22,7 +22,10 @@ Rows: the raw normals' mean angle (degrees) against the clean mesh, per model, m
 per model and level over the meshes. Unless ``--no-creases``, also the research arms' crease error
 (:func:`experiments.evaluation.crease_errors`): the raw normals on the clean CAD training meshes
 themselves, next to their creases and away from them, per mesh and on average, so that a stage
-can be weighed against the arms on the creases too, still without a test-set look. Writes ``benchmarks/results/validation_levels.json``
+can be weighed against the arms on the creases too, still without a test-set look. With
+``--plain-neighbours``, a model with neighbour weights (``UNetConfig.neighbour_weights``) is scored
+a second time with its learned weights set to a plain mean (``r = 0``, label ``MODEL (plain
+neighbours)``): what the weights themselves add. Writes ``benchmarks/results/validation_levels.json``
 (``NAME.json`` with ``--name``).
 """
 
@@ -91,6 +94,12 @@ def crease_rows(params, network, meshes) -> list[dict]:
     return rows
 
 
+def plain_neighbours(params: dict) -> dict:
+    """``params`` with every neighbour weight's ``r`` at zero: each convolution's plain mean."""
+    return {k: plain_neighbours(v) if isinstance(v, dict) else (np.zeros_like(v) if k == "r" else v)
+            for k, v in params.items()}
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--models", type=Path, nargs="*", help="model files or checkpoints (default: bundled)")
@@ -99,6 +108,8 @@ def main(argv=None) -> int:
                         help="also score each model run again on its own output, up to this many passes in all")
     parser.add_argument("--no-creases", action="store_true",
                         help="leave out the crease error on the clean CAD training meshes")
+    parser.add_argument("--plain-neighbours", action="store_true",
+                        help="also score each model with neighbour weights with those weights set to a plain mean")
     parser.add_argument("--name", type=result_name, default="validation_levels")
     args = parser.parse_args(argv)
     root = meshes_or_say_why()
@@ -114,13 +125,18 @@ def main(argv=None) -> int:
     models = [(path, None) for path in (args.models or [None])]
     if args.first_stage is not None:
         models = [(args.first_stage, None)] + [(path, str(args.first_stage)) for path, _ in models]
-    rows = []
+    runs = []
     for path, in_front in models:
         params, network, about = model_and_about(path)
         label = "bundled" if path is None else str(path.resolve().relative_to(REPO)
                                                     if path.resolve().is_relative_to(REPO) else path)
         if in_front is not None:
             label = f"{in_front} -> {label}"
+        runs.append((label, params, network, about, in_front))
+        if args.plain_neighbours and network.neighbour_weights != "uniform":
+            runs.append((f"{label} (plain neighbours)", plain_neighbours(params), network, about, in_front))
+    rows = []
+    for label, params, network, about, in_front in runs:
         front = [] if in_front is None else [cascade.load_stage(in_front)]
         after = after_update(params, network, held_back, config.train, front, args.passes)
         for passes in range(1, args.passes + 1):

@@ -71,3 +71,16 @@ def test_after_the_update_a_network_that_returns_its_input_leaves_the_draw_as_it
     fresh = unet.init_params(jax.random.key(0), SMALL)
     moved = bench_validation_levels.after_update(fresh, SMALL, meshes, train)
     assert max(abs(m["value"] - r["value"]) for m, r in zip(moved, raw)) > 0.5
+
+
+def test_plain_neighbours_zeroes_only_the_neighbour_weights_and_gives_the_plain_mean_network():
+    weighted = SMALL.replace(neighbour_weights="bilateral", neighbour_start="spread")
+    params = unet.init_params(jax.random.key(1), weighted)
+    plain = bench_validation_levels.plain_neighbours(params)
+    reference = unet.init_params(jax.random.key(1), SMALL.replace(neighbour_weights="bilateral"))
+    for name in ("down0", "up0", "fuse0"):
+        assert float(np.abs(np.asarray(params[name]["r"])).max()) > 0.0
+        assert float(np.abs(np.asarray(plain[name]["r"])).max()) == 0.0
+    flat = lambda p: {jax.tree_util.keystr(k): np.asarray(v) for k, v in jax.tree_util.tree_leaves_with_path(p)}  # noqa: E731
+    assert flat(plain).keys() == flat(reference).keys()
+    assert all(np.array_equal(flat(plain)[k], flat(reference)[k]) for k in flat(reference))
