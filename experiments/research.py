@@ -268,6 +268,12 @@ ARMS = (
         "coefficients started spread from 0 to twice the tuned bilateral filter's (UNetConfig.neighbour_start="
         "'spread')", network={**_BLEND_NOISE, "neighbour_weights": "bilateral", "neighbour_start": "spread"},
         train={"clean_fraction": 1 / 6}),
+    # In the blend network the head picks among fixed filtered normals, so what a convolution's
+    # neighbourhood is may barely reach the output. In the reference network (no blend) the
+    # convolutions make the normal itself: the same start there, against the reference arm.
+    Arm("reference_neighbour_spread", "the reference with the level-0 neighbour weights started spread "
+        "(UNetConfig.neighbour_weights='bilateral', neighbour_start='spread')",
+        network={"neighbour_weights": "bilateral", "neighbour_start": "spread"}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
