@@ -708,7 +708,7 @@ def validation_levels_section() -> list[str]:
                                                      "per step against one, by level"),
                         ("validation_levels_batch4_20k", "The long run with four small patches per step against "
                                                          "its control and the low route's network, by level"),
-                        ("validation_levels_neighbour_weights", "The neighbour-weight arm against itself with its "
+                        ("validation_levels_neighbour_weights", "The neighbour-weight arms against themselves with their "
                                                                 "learned weights set to a plain mean, by level")):
         result = load(name)
         if not result:
