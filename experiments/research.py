@@ -274,6 +274,14 @@ ARMS = (
     Arm("reference_neighbour_spread", "the reference with the level-0 neighbour weights started spread "
         "(UNetConfig.neighbour_weights='bilateral', neighbour_start='spread')",
         network={"neighbour_weights": "bilateral", "neighbour_start": "spread"}),
+    # There the weights do the work (validation_levels_reference_neighbours.json: set to a plain
+    # mean, the arm falls behind the reference). Against the blend: the network without it, with
+    # blend_clean_noise's channel and clean examples, so the two ways of keeping creases (convolutions
+    # that filter as bilateral filtering does, a head that picks filtered normals) meet on equal terms.
+    Arm("clean_noise_neighbour_spread", "reference_neighbour_spread with blend_clean_noise's noise channel and "
+        "clean sixth, no blend: against blend_clean_noise",
+        network={"noise_channel": True, "in_features": 7, "neighbour_weights": "bilateral",
+                 "neighbour_start": "spread"}, train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
