@@ -709,7 +709,9 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_batch4_20k", "The long run with four small patches per step against "
                                                          "its control and the low route's network, by level"),
                         ("validation_levels_neighbour_weights", "The neighbour-weight arms against themselves with their "
-                                                                "learned weights set to a plain mean, by level")):
+                                                                "learned weights set to a plain mean, by level"),
+                        ("validation_levels_reference_neighbours", "The network without the blend, with and "
+                                                                   "without neighbour weights, by level")):
         result = load(name)
         if not result:
             continue
