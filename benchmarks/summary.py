@@ -711,7 +711,10 @@ def validation_levels_section() -> list[str]:
                         ("validation_levels_neighbour_weights", "The neighbour-weight arms against themselves with their "
                                                                 "learned weights set to a plain mean, by level"),
                         ("validation_levels_reference_neighbours", "The network without the blend, with and "
-                                                                   "without neighbour weights, by level")):
+                                                                   "without neighbour weights, by level"),
+                        ("validation_levels_clean_noise_neighbours", "The neighbour-weighted network with the "
+                                                                     "channel and clean examples, no blend, by "
+                                                                     "level")):
         result = load(name)
         if not result:
             continue
