@@ -418,16 +418,25 @@ def test_zero_bias_init_zeroes_every_bias_and_assignment_constant_and_keeps_the_
         assert np.array_equal(zero["head0"][layer]["w"], random["head0"][layer]["w"])
 
 
+def _level0_option_starts_plain(sphere, field, off, in_layer):
+    """A network with the level-0 option ``field="bilateral"`` (``off`` turns it off): two numbers
+    per matrix more in down0, up0 and fuse0 alone, and the plain network's output at the start.
+    Returns ``(config, params, out)``."""
+    features, hierarchy, _ = sphere
+    config = TINY.replace(weight_init="he", **{field: "bilateral"})
+    plain_config = config.replace(**{field: off})
+    assert _count(config) == unet.n_params(config) == unet.n_params(TINY) + 3 * 2 * TINY.m
+    assert [n for n in unet.conv_shapes(config) if in_layer(config, n)] == ["down0", "up0", "fuse0"]
+    params = unet.init_params(jax.random.key(4), config)
+    plain = unet.init_params(jax.random.key(4), plain_config)
+    out = np.asarray(apply_jit(params, features, hierarchy, config))
+    np.testing.assert_allclose(out, np.asarray(apply_jit(plain, features, hierarchy, plain_config)), atol=1e-6)
+    return config, params, out
+
+
 def test_bilateral_edge_inputs_start_as_the_plain_network_and_reach_the_output(sphere):
     features, hierarchy, n_face = sphere
-    config = TINY.replace(edge_inputs="bilateral", weight_init="he")
-    assert _count(config) == unet.n_params(config) == unet.n_params(TINY) + 3 * 2 * TINY.m  # down0, up0, fuse0
-    assert [n for n in unet.conv_shapes(config) if unet.edge_kinds(config, n)] == ["down0", "up0", "fuse0"]
-    params = unet.init_params(jax.random.key(4), config)
-    plain = unet.init_params(jax.random.key(4), config.replace(edge_inputs="none"))
-    out = np.asarray(apply_jit(params, features, hierarchy, config))
-    np.testing.assert_allclose(out, np.asarray(apply_jit(plain, features, hierarchy, config.replace(edge_inputs="none"))),
-                               atol=1e-6)
+    config, params, out = _level0_option_starts_plain(sphere, "edge_inputs", "none", unet.edge_kinds)
     down0 = {**params["down0"], "e": jnp.full_like(params["down0"]["e"], 3.0).at[:, 0].set(-3.0)}
     moved = np.asarray(apply_jit({**params, "down0": down0}, features, hierarchy, config))
     assert np.abs(moved - out)[:n_face].max() > 1e-4
@@ -435,14 +444,7 @@ def test_bilateral_edge_inputs_start_as_the_plain_network_and_reach_the_output(s
 
 def test_neighbour_weights_start_as_the_plain_network_and_reach_the_output(sphere):
     features, hierarchy, n_face = sphere
-    config = TINY.replace(neighbour_weights="bilateral", weight_init="he")
-    assert _count(config) == unet.n_params(config) == unet.n_params(TINY) + 3 * 2 * TINY.m  # down0, up0, fuse0
-    assert [n for n in unet.conv_shapes(config) if unet.neighbour_weighted(config, n)] == ["down0", "up0", "fuse0"]
-    params = unet.init_params(jax.random.key(4), config)
-    plain_config = config.replace(neighbour_weights="uniform")
-    plain = unet.init_params(jax.random.key(4), plain_config)
-    out = np.asarray(apply_jit(params, features, hierarchy, config))
-    np.testing.assert_allclose(out, np.asarray(apply_jit(plain, features, hierarchy, plain_config)), atol=1e-6)
+    config, params, out = _level0_option_starts_plain(sphere, "neighbour_weights", "uniform", unet.neighbour_weighted)
     # Every weighted layer changes the output once its r moves.
     for name in ("down0", "up0", "fuse0"):
         layer = {**params[name], "r": jnp.full_like(params[name]["r"], 2.0)}
