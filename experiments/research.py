@@ -282,6 +282,11 @@ ARMS = (
         "clean sixth, no blend: against blend_clean_noise",
         network={"noise_channel": True, "in_features": 7, "neighbour_weights": "bilateral",
                  "neighbour_start": "spread"}, train={"clean_fraction": 1 / 6}),
+    # In the blend network r started at zero barely moved, but there the weights had no use. Where
+    # they have one, does a network started at the paper's layer find them?
+    Arm("clean_noise_neighbour_weights", "clean_noise_neighbour_spread with r started at zero (the paper's layer)",
+        network={"noise_channel": True, "in_features": 7, "neighbour_weights": "bilateral"},
+        train={"clean_fraction": 1 / 6}),
 )
 ARM_NAMES = tuple(arm.name for arm in ARMS)
 
