@@ -714,7 +714,9 @@ def validation_levels_section() -> list[str]:
                                                                    "without neighbour weights, by level"),
                         ("validation_levels_clean_noise_neighbours", "The neighbour-weighted network with the "
                                                                      "channel and clean examples, no blend, by "
-                                                                     "level")):
+                                                                     "level"),
+                        ("validation_levels_clean_noise_neighbour_start", "The same network with its neighbour "
+                                                                          "weights started at zero, by level")):
         result = load(name)
         if not result:
             continue
