@@ -261,7 +261,7 @@ ARMS = (
         network={**_BLEND_NOISE, "neighbour_weights": "bilateral"}, train={"clean_fraction": 1 / 6}),
     # Its lead over the control is not the weights': with its learned r set to zero it scores the
     # same to 0.04 on every held-back pair (validation_levels_neighbour_weights.json), and r moved
-    # at most 0.23 in 1,500 steps. Started at zero, the layer never finds range filtering; started
+    # at most 0.23 in 1,500 steps. Started at zero, the layer did not find range filtering here; started
     # with it (from a plain mean to twice the tuned bilateral strength over the matrices), does the
     # network keep and use it?
     Arm("blend_clean_noise_neighbour_spread", "blend_clean_noise_neighbour_weights with the matrices' range "

@@ -296,6 +296,8 @@ def _table_coefficients(params, x, neighbours, assignment, rows_are, edges=None)
         logits = other - own + params["c"]
     else:
         logits = own - other + params["c"]
+    if edges is None:  # the paper's layer: nothing per edge but the softmax
+        return jax.nn.softmax(logits, axis=-1)
     rows = jnp.broadcast_to(jnp.arange(x.shape[0])[:, None], neighbours.shape)
     receivers, senders = (rows, neighbours) if rows_are == "receivers" else (neighbours, rows)
     logits = _with_edge_terms(logits, params, edges, receivers, senders)
@@ -363,6 +365,16 @@ def _summed(params, x, guide, *, graph: PaddedGraph, assignment, layout, edge_ki
     return aggregated @ w.reshape(m * d_in, d_out)
 
 
+def _check_guided(params: dict, guide, key: str, wanted: tuple, option: str) -> None:
+    """Refuses a guided option (``option`` names it, ending in "need(s)") without a guide or without
+    ``params[key]`` of shape ``wanted``."""
+    if guide is None:
+        raise ValueError(f"{option} an EdgeGuide of the level (guide=...)")
+    got = tuple(params[key].shape) if key in params else None
+    if got != wanted:
+        raise ValueError(f"{option} params['{key}'] of shape {wanted}, got {got}")
+
+
 def feast(
     params: dict,
     x: jnp.ndarray,
@@ -401,19 +413,9 @@ def feast(
     if x.shape[-1] != d_in:
         raise ValueError(f"x has {x.shape[-1]} features, W expects {d_in}")
     if edge_kinds:
-        if guide is None:
-            raise ValueError(f"edge_kinds {edge_kinds} need an EdgeGuide of the level (guide=...)")
-        wanted = (n_edge_features(edge_kinds), m)
-        if "e" not in params or tuple(params["e"].shape) != wanted:
-            got = tuple(params["e"].shape) if "e" in params else None
-            raise ValueError(f"edge_kinds {edge_kinds} need params['e'] of shape {wanted}, got {got}")
+        _check_guided(params, guide, "e", (n_edge_features(edge_kinds), m), f"edge_kinds {edge_kinds} need")
     if neighbour_weights:
-        if guide is None:
-            raise ValueError("neighbour_weights=True needs an EdgeGuide of the level (guide=...)")
-        wanted = (EDGE_KINDS["bilateral"], m)
-        if "r" not in params or tuple(params["r"].shape) != wanted:
-            got = tuple(params["r"].shape) if "r" in params else None
-            raise ValueError(f"neighbour_weights=True needs params['r'] of shape {wanted}, got {got}")
+        _check_guided(params, guide, "r", (EDGE_KINDS["bilateral"], m), "neighbour_weights=True needs")
     if layout == "auto":
         layout = pick_layout(d_in, d_out, m)
     elif layout == "edges":
