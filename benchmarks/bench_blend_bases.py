@@ -3,7 +3,7 @@
     python -m benchmarks.bench_blend_bases [--meshes cad,casting] [--models PATH ...] [--levels n1,n2,n3,0.45]
 
 A head with ``UNetConfig.head_output="blend"`` can only weigh its bases: the noisy normal, its
-1..K-pass neighbourhood means and 1..B bilateral passes (:func:`jaxdenoise.unet.blending_normals`).
+1..K-pass neighbourhood means and 1..B bilateral passes (:func:`jaxdenoise.blend_bases.blending_normals`).
 Where such a network does worse than another, this tells whether the bases lack a good normal (the
 per-face best basis, an oracle no head can beat) or the head fails to pick it. Per training mesh
 (default: the held-back CAD meshes cad and casting, so no test mesh is looked at) and level (one
@@ -25,12 +25,11 @@ from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
-import trimesh
 
 from benchmarks.common import meshes_or_say_why, subset, write_results
 from benchmarks.quality_bars import model_and_about
 from experiments import evaluation
-from jaxdenoise import features, graph, mesh, metrics, noise, noise_level, pipeline, unet
+from jaxdenoise import blend_bases, features, graph, mesh, metrics, noise, noise_level, pipeline, unet
 from jaxdenoise.datasets import CNRDataset
 from jaxdenoise.facet_graph import facet_graph
 from jaxdenoise.training import examples
@@ -52,7 +51,7 @@ def basis_errors(vertices: np.ndarray, faces: np.ndarray, truth: np.ndarray) -> 
     inputs = features.network_inputs(vertices, faces)
     config = unet.UNetConfig(filter_blend=MEANS, blend_bilateral=BILATERAL)
     level0 = graph.to_device(inputs.hierarchy.graphs[0])
-    bases = np.asarray(unet.blending_normals(jnp.asarray(inputs.features), level0, config))[:len(faces)]
+    bases = np.asarray(blend_bases.blending_normals(jnp.asarray(inputs.features), level0, config))[:len(faces)]
     errors = np.empty((len(faces), bases.shape[1]))
     errors[inputs.order] = np.stack([metrics.angular_errors_of_normals(bases[:, k], truth[inputs.order])
                                      for k in range(bases.shape[1])], axis=1)

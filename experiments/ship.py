@@ -249,7 +249,7 @@ def card() -> str:
            if training["network"].get("filter_blend") else "")
         + (f" `blend_bilateral: {training['network']['blend_bilateral']}` adds to that blend the face's normal "
            f"after 1-{training['network']['blend_bilateral']} passes of bilateral normal filtering "
-           "(`jaxdenoise.unet.bilateral_passes`), which keeps sharp edges that a mean blurs."
+           "(`jaxdenoise.blend_bases.bilateral_passes`), which keeps sharp edges that a mean blurs."
            if training["network"].get("blend_bilateral") else ""),
         "- Validation (mean angle of the raw normals on the held-back meshes, degrees, by step): "
         + ", ".join(f"{s}: {v:.2f}" for s, v in provenance["validation_by_step"]) + ".",

@@ -13,6 +13,7 @@ level), not a substitute for the paper's coarsening.
 from __future__ import annotations
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import trimesh
 
@@ -84,6 +85,16 @@ def mesh_inputs(mesh: trimesh.Trimesh, spatial_order: bool = False):
 def icosphere_inputs(subdivisions: int = 2):
     """:func:`mesh_inputs` of a trimesh icosphere (20 * 4**subdivisions faces)."""
     return mesh_inputs(trimesh.creation.icosphere(subdivisions=subdivisions))
+
+
+def noisy_icosphere_on_device():
+    """A noisy icosphere(2) (320 faces) with a Morton hierarchy, on the device:
+    ``(features, hierarchy, n_face)``."""
+    ico = trimesh.creation.icosphere(2)
+    rng = np.random.default_rng(0)
+    noisy = trimesh.Trimesh(ico.vertices + 0.02 * rng.normal(size=ico.vertices.shape), ico.faces, process=False)
+    features, hierarchy, n_face = mesh_inputs(noisy)
+    return jnp.asarray(features), pg.to_device(hierarchy), n_face
 
 
 def fixed_objective_losses(run, example, steps: int) -> list[float]:

@@ -25,7 +25,8 @@ PACKAGE = ROOT / "jaxdenoise"
 
 PRODUCT = {"__init__", "__main__", "cli", "options", "pipeline", "weights", "mesh", "io", "facet_graph", "coarsening",
            "noise_level",
-           "graph", "patches", "features", "frame", "feast", "unet", "vertex_update", "view", "filtering", "refinement",
+           "graph", "patches", "features", "frame", "feast", "unet", "blend_bases", "vertex_update", "view", "filtering",
+           "refinement",
            "routing"}
 EVALUATION = {"datasets", "noise", "procedural", "scans", "metrics", "baselines", "render", "demo"}
 EXTENSIONS = {"chamfer", "implicit_update"}

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from jaxdenoise import unet
+from jaxdenoise import blend_bases, unet
 from jaxdenoise.training import TrainConfig, train, training_mesh
 from jaxdenoise.training import batch as batches
 from jaxdenoise.training.examples import ExampleSource
@@ -119,13 +119,13 @@ def test_bilateral_blend_of_a_batch_is_each_patch_alone(two_examples):
     features, _, hierarchy, patch, offsets = batches.concatenate(spread, _sizes(spread))
     features, hierarchy, patch = jnp.asarray(features), jax.tree_util.tree_map(jnp.asarray, hierarchy), jnp.asarray(patch)
     g0 = hierarchy.graphs[0]
-    bases = np.asarray(unet.blending_normals(features, g0, network, patch))
-    mixed = np.asarray(unet.blending_normals(features, g0, network))
+    bases = np.asarray(blend_bases.blending_normals(features, g0, network, patch))
+    mixed = np.asarray(blend_bases.blending_normals(features, g0, network))
     together = np.asarray(unet.apply(params, features, hierarchy, network, patch=patch))
     for e, offset in zip(spread, offsets):
         n = int(np.count_nonzero(np.asarray(e.hierarchy.graphs[0].node_mask)))
         rows = slice(offset, offset + n)
-        alone = np.asarray(unet.blending_normals(jnp.asarray(e.features), e.hierarchy.graphs[0], network))[:n]
+        alone = np.asarray(blend_bases.blending_normals(jnp.asarray(e.features), e.hierarchy.graphs[0], network))[:n]
         np.testing.assert_allclose(bases[rows], alone, atol=2e-5)
         assert np.abs(mixed[rows] - alone).max() > 1e-2  # the whole-graph spacing mixes them
         alone = np.asarray(unet.apply(params, jnp.asarray(e.features), e.hierarchy, network))[:n]

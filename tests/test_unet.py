@@ -9,11 +9,11 @@ import pytest
 import trimesh
 
 from jaxdenoise import facet_graph as fg
-from jaxdenoise import feast, filtering
+from jaxdenoise import blend_bases, feast
 from jaxdenoise import graph as pg
 from jaxdenoise import mesh as jm
 from jaxdenoise import unet
-from tests.helpers import TINY, apply_jit, identity_head, mesh_inputs, morton_hierarchy
+from tests.helpers import TINY, apply_jit, identity_head, morton_hierarchy, noisy_icosphere_on_device
 
 PASSES = 3
 # The options of the bundled network on the tiny one: every head option at once.
@@ -30,11 +30,7 @@ def _count(config) -> int:
 @pytest.fixture(scope="module")
 def sphere():
     """A noisy icosphere(2) (320 faces) with a Morton hierarchy: ``(features, hierarchy, n_face)``."""
-    ico = trimesh.creation.icosphere(2)
-    rng = np.random.default_rng(0)
-    noisy = trimesh.Trimesh(ico.vertices + 0.02 * rng.normal(size=ico.vertices.shape), ico.faces, process=False)
-    features, hierarchy, n_face = mesh_inputs(noisy)
-    return jnp.asarray(features), pg.to_device(hierarchy), n_face
+    return noisy_icosphere_on_device()
 
 
 @pytest.fixture(scope="module")
@@ -198,9 +194,9 @@ def test_a_head_that_gives_only_one_blend_weight_returns_that_basis_exactly(sphe
     # its principal-axis frame (both filters commute with a rotation).
     features, hierarchy, n_face = sphere
     params = _with_blend(unet.init_params(jax.random.key(1), FULL), FULL, np.eye(FULL.blend_bases)[chosen])
-    expected = np.asarray(unet.blending_normals(features, hierarchy.graphs[0], FULL))[:, chosen]
+    expected = np.asarray(blend_bases.blending_normals(features, hierarchy.graphs[0], FULL))[:, chosen]
     if chosen > PASSES:  # the bilateral filtering, pass chosen - PASSES
-        assert not np.allclose(expected[:n_face], np.asarray(unet.neighbourhood_means(
+        assert not np.allclose(expected[:n_face], np.asarray(blend_bases.neighbourhood_means(
             features[:, :3], hierarchy.graphs[0], PASSES))[:n_face, chosen - PASSES], atol=1e-3)
     normals = np.asarray(apply_jit(params, features, hierarchy, FULL))
     np.testing.assert_allclose(normals[:n_face], expected[:n_face], atol=1e-5)
@@ -222,70 +218,12 @@ def test_a_blend_only_head_starts_as_the_identity_and_learns_only_blend_weights(
     normals = np.asarray(apply_jit(params, features, hierarchy, config))
     np.testing.assert_allclose(normals[:n_face], np.asarray(features[:n_face, :3]), atol=1e-5)
     assert np.all(normals[n_face:] == 0.0)
-    target = jnp.asarray(unet.neighbourhood_means(features[:, :3], hierarchy.graphs[0], 1)[:, 1])
+    target = jnp.asarray(blend_bases.neighbourhood_means(features[:, :3], hierarchy.graphs[0], 1)[:, 1])
     loss = lambda p: -jnp.sum(unet.apply(p, features, hierarchy, config)[:n_face] * target[:n_face])  # noqa: E731
     grads = jax.grad(loss)(params)
     assert float(jnp.abs(grads["head0"]["blend"]["w"]).max()) > 0
     stepped = jax.tree_util.tree_map(lambda a, g: a - 0.1 * g, params, grads)
     assert float(loss(stepped)) < float(loss(params))
-
-
-def _reference_means(normals, senders, receivers, n, passes):
-    """The k-pass means by a dense adjacency matrix: n_k = normalise(A n_{k-1})."""
-    adjacency = np.zeros((n, n))
-    real = (senders < n) & (receivers < n)
-    np.add.at(adjacency, (receivers[real], senders[real]), 1.0)
-    out, current = [normals], normals
-    for _ in range(passes):
-        summed = adjacency @ current
-        current = summed / np.linalg.norm(summed, axis=1, keepdims=True)
-        out.append(current)
-    return np.stack(out, axis=1)
-
-
-def test_neighbourhood_means_are_the_k_pass_means_and_zero_on_padding(sphere, host_graph):
-    features, hierarchy, n_face = sphere
-    means = np.asarray(unet.neighbourhood_means(features[:, :3], hierarchy.graphs[0], PASSES))
-    assert means.shape == (features.shape[0], PASSES + 1, 3)
-    expected = _reference_means(np.asarray(features[:n_face, :3], np.float64), host_graph.senders,
-                                host_graph.receivers, n_face, PASSES)
-    np.testing.assert_allclose(means[:n_face], expected, atol=1e-5)
-    assert np.all(means[n_face:] == 0.0)
-    # A pass smooths: on the noisy sphere the mean is nearer the true (radial) normal.
-    radial = np.asarray(features[:n_face, 3:6]) / np.linalg.norm(features[:n_face, 3:6], axis=1, keepdims=True)
-    cosines = [np.mean(np.sum(means[:n_face, k] * radial, axis=1)) for k in range(PASSES + 1)]
-    assert cosines[1] > cosines[0] + 1e-3
-
-
-def _roof(n: int = 8, slope: float = 0.7) -> trimesh.Trimesh:
-    """A grid of n x n squares, two triangles each, folded along its middle column line into a
-    symmetric roof: every triangle has the same area, and the ridge is a crease of 2 atan(slope)."""
-    x, y = np.meshgrid(np.arange(n + 1, dtype=float), np.arange(n + 1, dtype=float), indexing="ij")
-    vertices = np.stack([x.ravel(), y.ravel(), slope * (n / 2 - np.abs(x.ravel() - n / 2))], axis=1)
-    index = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
-    a, b, c, d = index[:-1, :-1].ravel(), index[1:, :-1].ravel(), index[1:, 1:].ravel(), index[:-1, 1:].ravel()
-    faces = np.concatenate([np.stack([a, b, c], axis=1), np.stack([a, c, d], axis=1)])
-    return trimesh.Trimesh(vertices, faces, process=False)
-
-
-def test_bilateral_passes_match_bilateral_filtering_where_every_face_weighs_the_same():
-    # The filter weighs faces by area, the network's passes do not: on a mesh of equal areas the
-    # two are the same filter, pass by pass, and near the ridge they are far from the input.
-    roof = _roof()
-    features, hierarchy, n_face = mesh_inputs(roof)
-    areas = roof.area_faces
-    assert np.allclose(areas, areas[0])
-    features = jnp.asarray(features)
-    passes = np.asarray(unet.bilateral_passes(features[:, :3], features[:, 3:6], pg.to_device(hierarchy).graphs[0], 3))
-    assert passes.shape == (features.shape[0], 3, 3)
-    for k in range(3):
-        expected = filtering.bilateral_normals(roof.vertices, roof.faces, normal_iterations=k + 1,
-                                               **unet.BLEND_BILATERAL)
-        np.testing.assert_allclose(passes[:n_face, k], expected, atol=2e-5)
-    assert np.all(passes[n_face:] == 0.0)
-    # Not a trivial case: the filter turns the faces by the ridge.
-    moved = np.degrees(np.arccos(np.clip(np.sum(passes[:n_face, 2] * np.asarray(features[:n_face, :3]), axis=1), -1, 1)))
-    assert moved.max() > 1.0
 
 
 def _coarse_signal(params, features, hierarchy):
@@ -454,7 +392,7 @@ def test_neighbour_weights_start_as_the_plain_network_and_reach_the_output(spher
         TINY.replace(neighbour_weights="gaussian")
     # The spread start: matrix m's |n_i - n_j|^2 coefficient from 0 to twice the blend's bilateral one.
     spread = unet.init_params(jax.random.key(4), config.replace(neighbour_start="spread"))
-    strongest = 2.0 / (2.0 * unet.BLEND_BILATERAL["sigma_range"] ** 2)
+    strongest = 2.0 / (2.0 * blend_bases.BLEND_BILATERAL["sigma_range"] ** 2)
     for name in ("down0", "up0", "fuse0"):
         np.testing.assert_allclose(np.asarray(spread[name]["r"][0]) * feast.NEIGHBOUR_WEIGHT_GAIN,
                                    np.linspace(0.0, strongest, TINY.m), rtol=1e-6)
