@@ -5,7 +5,6 @@ filtering, both zero on padding."""
 import jax
 import jax.numpy as jnp
 import numpy as np
-import pytest
 import trimesh
 
 from jaxdenoise import blend_bases, filtering
@@ -13,18 +12,6 @@ from jaxdenoise import graph as pg
 from tests.helpers import mesh_inputs, noisy_icosphere_on_device
 
 PASSES = 3
-
-
-@pytest.fixture(scope="module")
-def sphere():
-    """A noisy icosphere(2) (320 faces) with a Morton hierarchy: ``(features, hierarchy, n_face)``."""
-    return noisy_icosphere_on_device()
-
-
-@pytest.fixture(scope="module")
-def host_graph(sphere):
-    """Level 0 of the sphere's hierarchy in numpy."""
-    return jax.tree_util.tree_map(np.asarray, sphere[1].graphs[0])
 
 
 def _reference_means(normals, senders, receivers, n, passes):
@@ -40,8 +27,9 @@ def _reference_means(normals, senders, receivers, n, passes):
     return np.stack(out, axis=1)
 
 
-def test_neighbourhood_means_are_the_k_pass_means_and_zero_on_padding(sphere, host_graph):
-    features, hierarchy, n_face = sphere
+def test_neighbourhood_means_are_the_k_pass_means_and_zero_on_padding():
+    features, hierarchy, n_face = noisy_icosphere_on_device()
+    host_graph = jax.tree_util.tree_map(np.asarray, hierarchy.graphs[0])
     means = np.asarray(blend_bases.neighbourhood_means(features[:, :3], hierarchy.graphs[0], PASSES))
     assert means.shape == (features.shape[0], PASSES + 1, 3)
     expected = _reference_means(np.asarray(features[:n_face, :3], np.float64), host_graph.senders,
